@@ -1,0 +1,96 @@
+"""Shared input checks used at vibopt's public boundaries.
+
+Each check copies its input, raises :class:`~vibopt.errors.InputError` with a
+message that names the argument, the offending index and value, and says how
+to fix it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+
+__all__ = ["freq_grid", "finite_array", "positive_scalar", "frozen"]
+
+
+def frozen(arr: NDArray[Any]) -> NDArray[Any]:
+    """Return `arr` marked read-only (the caller passes a private copy)."""
+    arr.flags.writeable = False
+    return arr
+
+
+def freq_grid(freq_hz: ArrayLike, *, name: str = "freq_hz") -> NDArray[np.float64]:
+    """Check a frequency grid in Hz and return a read-only float64 copy.
+
+    The grid must be 1-D, non-empty, finite, > 0 and strictly increasing.
+    """
+    try:
+        f = np.array(freq_hz, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be an array of real numbers in Hz: {exc}") from exc
+    if f.ndim != 1:
+        raise InputError(f"{name} must be 1-D, got shape {f.shape}")
+    if f.size == 0:
+        raise InputError(f"{name} is empty; give at least one frequency in Hz")
+    bad = np.flatnonzero(~np.isfinite(f))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"{name} has a non-finite value at index {i}: {f[i].item()!r}")
+    bad = np.flatnonzero(f <= 0)
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"{name} must be > 0 Hz; index {i} is {f[i].item()!r} Hz (drop the DC or negative lines)"
+        )
+    step = np.diff(f)
+    bad = np.flatnonzero(step <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        if step[i - 1] == 0:
+            raise InputError(
+                f"{name} has a repeated frequency at index {i} ({f[i].item()!r} Hz); "
+                "remove or average the duplicate"
+            )
+        raise InputError(
+            f"{name} decreases at index {i}: {f[i].item()!r} Hz after {f[i - 1].item()!r} Hz; "
+            "sort the lines by frequency"
+        )
+    return frozen(f)
+
+
+def finite_array(
+    values: ArrayLike, *, name: str, dtype: type = np.complex128, freq_hz: NDArray[np.float64] | None = None
+) -> NDArray[Any]:
+    """Return a read-only copy of `values` as `dtype`, refusing NaN and inf.
+
+    When `freq_hz` is given, the last axis is the frequency axis and the
+    message names the offending line's frequency.
+    """
+    try:
+        arr = np.array(values, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numeric ({np.dtype(dtype).name}): {exc}") from exc
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        idx = tuple(int(k) for k in bad[0])
+        where = f"index {idx if len(idx) > 1 else idx[0]}"
+        if freq_hz is not None and arr.ndim >= 1:
+            where += f" (line {idx[-1]}, {freq_hz[idx[-1]].item()!r} Hz)"
+        raise InputError(f"{name} has a non-finite value at {where}: {arr[idx].item()!r}")
+    return frozen(arr)
+
+
+def positive_scalar(value: Any, *, name: str, allow_zero: bool = False) -> float:
+    """Return `value` as a finite float > 0 (or >= 0 with `allow_zero`)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a real number, got {value!r}") from exc
+    if not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InputError(f"{name} must be finite and {bound}, got {value!r}")
+    return x

@@ -1,0 +1,489 @@
+"""The measured frequency response function (FRF) value and its operations.
+
+An :class:`FRF` holds a frequency grid in Hz and a complex response with
+frequency on the last axis, together with a unit that says what was measured
+(thesis 3.4.2). Units are kept as canonical ASCII strings such as ``"m/N"``
+(receptance), ``"m/s/N"`` (mobility), ``"m/s^2/N"`` (accelerance), per-volt
+variants (``"m/V"``, ``"m/s/V"``, ``"m/s^2/V"``), actuator force models
+(``"N/V"``), dimensionless responses (``"1"``) and ``"unknown"``.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import signal as _signal
+
+from ._validate import finite_array, freq_grid, frozen
+from .errors import InputError, UnitError
+
+__all__ = [
+    "FRF",
+    "UNITS",
+    "parse_unit",
+    "quantity_of",
+    "average",
+    "find_peaks",
+]
+
+#: Canonical unit → quantity name.
+UNITS: dict[str, str] = {
+    "m/N": "receptance",
+    "m/s/N": "mobility",
+    "m/s^2/N": "accelerance",
+    "m/V": "displacement per volt",
+    "m/s/V": "velocity per volt",
+    "m/s^2/V": "acceleration per volt",
+    "N/V": "force per volt",
+    "N/N": "force transmissibility",
+    "1": "dimensionless",
+    "unknown": "unknown",
+}
+
+# Motion unit → time-derivative order (displacement 0, velocity 1, acceleration 2).
+_MOTION_ORDER = {"m": 0, "m/s": 1, "m/s^2": 2}
+_ORDER_MOTION = {v: k for k, v in _MOTION_ORDER.items()}
+_QUANTITY_ORDER = {"receptance": 0, "mobility": 1, "accelerance": 2}
+
+
+def parse_unit(text: str | None) -> str:
+    """Return the canonical spelling of a unit string.
+
+    Parameters
+    ----------
+    text : str or None
+        A unit such as ``"m/N"``, ``"m/s²/N"``, ``"m/s^2/N"``, ``"m/s/s/N"``,
+        ``"(m/s^2)/V"`` or ``"N/V"``. Spaces and parentheses are ignored.
+        None or an empty string means ``"unknown"``.
+
+    Returns
+    -------
+    str
+        One of the keys of :data:`UNITS`.
+
+    Raises
+    ------
+    UnitError
+        If the unit is not one vibopt knows; the message lists the known ones.
+
+    Examples
+    --------
+    >>> parse_unit("m/s²/N")
+    'm/s^2/N'
+    >>> parse_unit("(m/s^2)/V")
+    'm/s^2/V'
+    """
+    if text is None:
+        return "unknown"
+    if not isinstance(text, str):
+        raise UnitError(f"a unit must be a string such as 'm/N', got {text!r}")
+    s = re.sub(r"[\s()\[\]]", "", text)
+    s = s.replace("²", "^2").replace("**2", "^2").replace("/s/s", "/s^2")
+    s = s.replace("s2/", "s^2/") if s.startswith("m/s2/") else s
+    if s in ("", "unknown", "?"):
+        return "unknown"
+    if s in ("-", "V/V", "m/m", "dimensionless"):
+        return "1"
+    if s in UNITS:
+        return s
+    known = ", ".join(k for k in UNITS if k != "unknown")
+    raise UnitError(f"unknown unit {text!r}; use one of: {known}")
+
+
+def quantity_of(unit: str) -> str:
+    """Name the physical quantity of a canonical unit (``"m/N"`` → ``"receptance"``)."""
+    return UNITS[parse_unit(unit)]
+
+
+def _split(unit: str) -> tuple[str, str] | None:
+    """Split a motion unit into (motion, input): ``"m/s^2/N"`` → (``"m/s^2"``, ``"N"``)."""
+    if unit in ("unknown", "1", "N/V", "N/N"):
+        return None
+    motion, _, denom = unit.rpartition("/")
+    return motion, denom
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FRF:
+    """A frequency response function on a frequency grid in Hz.
+
+    Parameters
+    ----------
+    freq_hz : array_like of float, shape (n_freq,)
+        Frequencies in Hz; finite, > 0 and strictly increasing.
+    resp : array_like of complex, shape (n_freq,) or (..., n_freq)
+        Complex response, frequency on the last axis (python-control's
+        layout: a single FRF or (n_out, n_in, n_freq)).
+    unit : str, optional
+        Unit of `resp`; any spelling :func:`parse_unit` accepts. Default
+        ``"unknown"``.
+    coherence : array_like of float, optional
+        Coherence in [0, 1], same shape as `resp`. Default None.
+    label : str, optional
+        A free-text name carried along (file name, configuration).
+
+    Raises
+    ------
+    InputError
+        If the grid is not finite, positive and strictly increasing, if the
+        response has NaN or inf, if the shapes do not match, or if the
+        coherence is outside [0, 1]. The message names the index and value.
+    UnitError
+        If `unit` is unknown.
+
+    Notes
+    -----
+    The arrays are copied and made read-only: an FRF never shares memory
+    with, nor changes, what the caller passed. Operations return new FRFs.
+
+    Examples
+    --------
+    >>> h = FRF([10.0, 20.0, 30.0], [1e-4, 2e-4j, -1e-4], unit="m/N")
+    >>> h.quantity, h.n_freq
+    ('receptance', 3)
+    """
+
+    freq_hz: NDArray[np.float64]
+    resp: NDArray[np.complex128]
+    unit: str = "unknown"
+    coherence: NDArray[np.float64] | None = None
+    label: str = field(default="")
+
+    def __post_init__(self) -> None:
+        f = freq_grid(self.freq_hz)
+        r = finite_array(self.resp, name="resp", freq_hz=f)
+        if r.ndim == 0 or r.shape[-1] != f.size:
+            raise InputError(
+                f"resp has {r.shape[-1] if r.ndim else 0} lines on its last axis but freq_hz "
+                f"has {f.size}; give one response value per frequency (frequency on the last axis)"
+            )
+        object.__setattr__(self, "freq_hz", f)
+        object.__setattr__(self, "resp", r)
+        object.__setattr__(self, "unit", parse_unit(self.unit))
+        if self.coherence is not None:
+            c = finite_array(self.coherence, name="coherence", dtype=np.float64, freq_hz=f)
+            if c.shape != r.shape:
+                raise InputError(f"coherence has shape {c.shape} but resp has shape {r.shape}")
+            bad = np.argwhere((c < 0) | (c > 1 + 1e-12))
+            if bad.size:
+                idx = tuple(int(k) for k in bad[0])
+                raise InputError(
+                    f"coherence must lie in [0, 1]; line {idx[-1]} ({f[idx[-1]].item()!r} Hz) is {c[idx].item()!r}"
+                )
+            object.__setattr__(self, "coherence", c)
+        if not isinstance(self.label, str):
+            raise InputError(f"label must be a string, got {self.label!r}")
+
+    # ----------------------------------------------------------------- views
+    @property
+    def n_freq(self) -> int:
+        """Number of frequency lines."""
+        return int(self.freq_hz.size)
+
+    @property
+    def quantity(self) -> str:
+        """Name of the measured quantity (``"receptance"``, ``"mobility"``, …)."""
+        return UNITS[self.unit]
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        """Angular frequency in rad/s (a new array)."""
+        return 2.0 * np.pi * self.freq_hz
+
+    @property
+    def mag(self) -> NDArray[np.float64]:
+        """Magnitude ``|resp|`` in the FRF's unit."""
+        return np.abs(self.resp)
+
+    @property
+    def mag_db(self) -> NDArray[np.float64]:
+        """Magnitude in dB, ``20 log10 |resp|`` (−inf where the response is 0)."""
+        with np.errstate(divide="ignore"):
+            return 20.0 * np.log10(np.abs(self.resp))
+
+    @property
+    def phase_deg(self) -> NDArray[np.float64]:
+        """Phase in degrees, wrapped to (−180, 180]."""
+        return np.degrees(np.angle(self.resp))
+
+    @property
+    def phase_rad(self) -> NDArray[np.float64]:
+        """Phase in radians, wrapped to (−π, π]."""
+        return np.angle(self.resp)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FRF):
+            return NotImplemented
+        coh_equal = (self.coherence is None and other.coherence is None) or (
+            self.coherence is not None
+            and other.coherence is not None
+            and np.array_equal(self.coherence, other.coherence)
+        )
+        return (
+            self.unit == other.unit
+            and np.array_equal(self.freq_hz, other.freq_hz)
+            and np.array_equal(self.resp, other.resp)
+            and coh_equal
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return (
+            f"FRF(n_freq={self.n_freq}, {self.freq_hz[0]:g}–{self.freq_hz[-1]:g} Hz, "
+            f"unit={self.unit!r}, shape={self.resp.shape}{', ' + repr(self.label) if self.label else ''})"
+        )
+
+    def _replace(self, **changes: object) -> FRF:
+        kwargs = {
+            "freq_hz": self.freq_hz,
+            "resp": self.resp,
+            "unit": self.unit,
+            "coherence": self.coherence,
+            "label": self.label,
+        }
+        kwargs.update(changes)
+        return FRF(**kwargs)  # type: ignore[arg-type]
+
+    def with_unit(self, unit: str) -> FRF:
+        """Return a copy labelled with `unit` (for files that did not record one).
+
+        The values are not changed; use the ``to_*`` methods to convert.
+        """
+        return self._replace(unit=unit)
+
+    # ------------------------------------------------------------ operations
+    def band(self, lo_hz: float, hi_hz: float) -> FRF:
+        """Return the lines with ``lo_hz <= freq_hz <= hi_hz``.
+
+        Raises
+        ------
+        InputError
+            If ``lo_hz >= hi_hz`` or fewer than two lines fall in the band.
+        """
+        lo, hi = float(lo_hz), float(hi_hz)
+        if not lo < hi:
+            raise InputError(f"band needs lo_hz < hi_hz, got ({lo_hz!r}, {hi_hz!r})")
+        keep = (self.freq_hz >= lo) & (self.freq_hz <= hi)
+        if np.count_nonzero(keep) < 2:
+            raise InputError(
+                f"the band {lo:g}–{hi:g} Hz holds {np.count_nonzero(keep)} line(s) of this FRF "
+                f"({self.freq_hz[0]:g}–{self.freq_hz[-1]:g} Hz); choose a band inside the data"
+            )
+        coh = None if self.coherence is None else self.coherence[..., keep]
+        return self._replace(freq_hz=self.freq_hz[keep], resp=self.resp[..., keep], coherence=coh)
+
+    def interpolate(self, freq_hz: ArrayLike) -> FRF:
+        """Interpolate onto another grid inside the measured range.
+
+        Real and imaginary parts are interpolated linearly (coherence too).
+
+        Raises
+        ------
+        InputError
+            If a requested frequency lies outside the measured range
+            (extrapolating a measurement is refused).
+        """
+        f_new = freq_grid(freq_hz)
+        lo, hi = self.freq_hz[0], self.freq_hz[-1]
+        out = np.flatnonzero((f_new < lo * (1 - 1e-12)) | (f_new > hi * (1 + 1e-12)))
+        if out.size:
+            i = int(out[0])
+            raise InputError(
+                f"cannot interpolate to {f_new[i].item()!r} Hz (index {i}): the FRF covers only "
+                f"{lo:g}–{hi:g} Hz; restrict the target grid to the measured range"
+            )
+        f_new = np.clip(f_new, lo, hi)
+
+        def interp(values: NDArray) -> NDArray:
+            flat = values.reshape(-1, self.n_freq)
+            rows = [np.interp(f_new, self.freq_hz, row) for row in flat]
+            return np.asarray(rows).reshape(values.shape[:-1] + (f_new.size,))
+
+        resp = interp(self.resp.real) + 1j * interp(self.resp.imag)
+        coh = None if self.coherence is None else interp(self.coherence)
+        return self._replace(freq_hz=f_new, resp=resp, coherence=coh)
+
+    def _to_motion_order(self, order: int) -> FRF:
+        parts = _split(self.unit)
+        if parts is None or parts[0] not in _MOTION_ORDER:
+            raise UnitError(
+                f"cannot convert an FRF in {self.unit!r} ({self.quantity}) between displacement, "
+                "velocity and acceleration; set its unit first (e.g. with_unit('m/s^2/N'))"
+            )
+        motion, denom = parts
+        k = order - _MOTION_ORDER[motion]
+        resp = self.resp * (1j * self.omega) ** k
+        return self._replace(resp=resp, unit=f"{_ORDER_MOTION[order]}/{denom}")
+
+    def to_displacement(self) -> FRF:
+        """Convert a motion FRF to displacement per input (m/N or m/V).
+
+        Acceleration is divided by (jω)² = −ω², velocity by jω.
+        """
+        return self._to_motion_order(0)
+
+    def to_velocity(self) -> FRF:
+        """Convert a motion FRF to velocity per input (m/s/N or m/s/V)."""
+        return self._to_motion_order(1)
+
+    def to_acceleration(self) -> FRF:
+        """Convert a motion FRF to acceleration per input (m/s^2/N or m/s^2/V)."""
+        return self._to_motion_order(2)
+
+    def _to_quantity(self, quantity: str) -> FRF:
+        parts = _split(self.unit)
+        if parts is not None and parts[1] == "V":
+            raise UnitError(
+                f"this FRF is per volt ({self.unit!r}); a {quantity} is per newton: divide by the "
+                "actuator force model first (FRF.divide_by_actuator(actuator_n_per_v))"
+            )
+        return self._to_motion_order(_QUANTITY_ORDER[quantity])
+
+    def to_receptance(self) -> FRF:
+        """Convert to receptance (m/N); accelerance is multiplied by −1/ω² (thesis 3.4.2).
+
+        Raises
+        ------
+        UnitError
+            If the FRF is per volt (divide by the actuator model first) or not
+            a motion FRF.
+        """
+        return self._to_quantity("receptance")
+
+    def to_mobility(self) -> FRF:
+        """Convert to mobility (m/s/N)."""
+        return self._to_quantity("mobility")
+
+    def to_accelerance(self) -> FRF:
+        """Convert to accelerance (m/s^2/N)."""
+        return self._to_quantity("accelerance")
+
+    def divide_by_actuator(self, actuator: FRF, *, interpolate: bool = False) -> FRF:
+        """Divide a per-volt FRF by the actuator force model (thesis 3.4.2: m/V ÷ N/V → m/N).
+
+        Parameters
+        ----------
+        actuator : FRF
+            Actuator force model in N/V.
+        interpolate : bool, optional
+            If the grids differ, interpolate the actuator model onto this
+            FRF's grid (it must cover it). Default False: differing grids
+            are an error, so no data is altered without asking.
+
+        Raises
+        ------
+        UnitError
+            If this FRF is not per volt or `actuator` is not in N/V.
+        InputError
+            If the grids differ (and `interpolate` is False), or the actuator
+            model is zero at some line.
+        """
+        parts = _split(self.unit)
+        if parts is None or parts[1] != "V":
+            raise UnitError(f"divide_by_actuator needs a per-volt FRF (e.g. m/V), got {self.unit!r}")
+        if actuator.unit != "N/V":
+            raise UnitError(f"the actuator force model must be in N/V, got {actuator.unit!r}")
+        if not np.array_equal(actuator.freq_hz, self.freq_hz):
+            if not interpolate:
+                raise InputError(
+                    "the actuator model and the FRF are on different frequency grids; pass "
+                    "interpolate=True to interpolate the actuator model onto the FRF's grid"
+                )
+            actuator = actuator.interpolate(self.freq_hz)
+        zero = np.flatnonzero(actuator.resp == 0)
+        if zero.size:
+            i = int(zero[0])
+            raise InputError(f"the actuator model is 0 N/V at {self.freq_hz[i].item()!r} Hz (line {i})")
+        return self._replace(resp=self.resp / actuator.resp, unit=f"{parts[0]}/N", coherence=None)
+
+
+def average(frfs: Sequence[FRF]) -> FRF:
+    """Average repeated measurements of one FRF (same grid and unit).
+
+    Parameters
+    ----------
+    frfs : sequence of FRF
+        Two or more measurements on the same grid with the same unit.
+
+    Returns
+    -------
+    FRF
+        The complex mean; its coherence is None (a mean of FRFs is not a
+        spectral estimate).
+
+    Raises
+    ------
+    InputError
+        If fewer than one FRF is given, the grids or shapes differ.
+    UnitError
+        If the units differ.
+    """
+    frfs = list(frfs)
+    if not frfs:
+        raise InputError("average needs at least one FRF")
+    first = frfs[0]
+    for i, h in enumerate(frfs[1:], start=1):
+        if not isinstance(h, FRF):
+            raise InputError(f"average takes FRF values; item {i} is {type(h).__name__}")
+        if h.unit != first.unit:
+            raise UnitError(f"FRF {i} is in {h.unit!r} but FRF 0 is in {first.unit!r}")
+        if not np.array_equal(h.freq_hz, first.freq_hz) or h.resp.shape != first.resp.shape:
+            raise InputError(
+                f"FRF {i} is on a different grid or shape than FRF 0; interpolate it first"
+            )
+    resp = np.mean([h.resp for h in frfs], axis=0)
+    return FRF(first.freq_hz, resp, unit=first.unit, label=first.label)
+
+
+def find_peaks(
+    frf: FRF, n_peaks: int | None = None, *, min_prominence_db: float = 3.0
+) -> NDArray[np.float64]:
+    """Return the frequencies in Hz of the main magnitude peaks, strongest first.
+
+    Parameters
+    ----------
+    frf : FRF
+        A single-channel FRF (1-D response).
+    n_peaks : int, optional
+        Return at most this many peaks. Default: all peaks found.
+    min_prominence_db : float, optional
+        Minimum prominence of a peak in dB of magnitude. Default 3 dB.
+
+    Returns
+    -------
+    ndarray of float, shape (n,)
+        Peak frequencies in Hz, ordered by decreasing magnitude.
+
+    Notes
+    -----
+    Uses :func:`scipy.signal.find_peaks` on the magnitude in dB, so that a
+    small mode beside a large one is still seen. The peak line is refined by
+    a parabola through the three lines around it (in dB).
+    """
+    if frf.resp.ndim != 1:
+        raise InputError("find_peaks needs a single-channel FRF (1-D resp)")
+    db = frf.mag_db
+    finite = np.where(np.isfinite(db), db, np.nanmin(db[np.isfinite(db)]) if np.isfinite(db).any() else 0)
+    idx, _ = _signal.find_peaks(finite, prominence=float(min_prominence_db))
+    idx = idx[np.argsort(finite[idx])[::-1]]
+    if n_peaks is not None:
+        idx = idx[: int(n_peaks)]
+    f = frf.freq_hz
+    out = []
+    for i in idx:
+        if 0 < i < f.size - 1:
+            y0, y1, y2 = finite[i - 1 : i + 2]
+            denom = y0 - 2 * y1 + y2
+            delta = 0.5 * (y0 - y2) / denom if denom != 0 else 0.0
+            delta = float(np.clip(delta, -0.5, 0.5))
+            step = f[i + 1] - f[i] if delta > 0 else f[i] - f[i - 1]
+            out.append(f[i] + delta * step)
+        else:
+            out.append(f[i])
+    return frozen(np.asarray(out, dtype=np.float64))
+
