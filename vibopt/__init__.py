@@ -16,13 +16,16 @@ from .errors import (
     VibOptError,
     VibOptWarning,
 )
-from .frf import FRF, average, find_peaks, parse_unit
+from .frf import FRF, average, find_peaks, mode_peaks, parse_unit
+from .modal import ModalModel
 from .status import Status
 
 __version__ = "0.1.0"
 
 __all__ = [
     "FRF",
+    "ModalModel",
+    "mode_peaks",
     "Status",
     "average",
     "find_peaks",

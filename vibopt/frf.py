@@ -28,6 +28,7 @@ __all__ = [
     "quantity_of",
     "average",
     "find_peaks",
+    "mode_peaks",
 ]
 
 #: Canonical unit → quantity name.
@@ -487,3 +488,61 @@ def find_peaks(
             out.append(f[i])
     return frozen(np.asarray(out, dtype=np.float64))
 
+
+
+def mode_peaks(
+    frf: FRF, mode_hz: ArrayLike, *, band_hz: tuple[float, float] | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Find the magnitude peak belonging to each of several modes.
+
+    Each mode owns the region between the geometric midpoints to its
+    neighbours (and the band edges), so a mode that moves when the loop is
+    closed (the thesis's flexure: 46 → 56 Hz) is still followed.
+
+    Parameters
+    ----------
+    frf : FRF
+        Single-channel FRF.
+    mode_hz : array_like of float, shape (n_modes,)
+        Increasing frequencies in Hz of the open-loop modes.
+    band_hz : (float, float), optional
+        Search band; default the whole FRF.
+
+    Returns
+    -------
+    peak_hz : ndarray, shape (n_modes,)
+        Frequency of the largest |resp| in each mode's region.
+    peak_mag : ndarray, shape (n_modes,)
+        That magnitude, in the FRF's unit.
+
+    Raises
+    ------
+    InputError
+        If a mode lies outside the band or a region holds no line.
+
+    Examples
+    --------
+    >>> f = np.linspace(10.0, 100.0, 901)
+    >>> h = FRF(f, 1 / (40.0**2 - f**2 + 2j * 0.02 * 40.0 * f))
+    >>> hz, mag = mode_peaks(h, [40.0])
+    >>> round(float(hz[0]), 1)
+    40.0
+    """
+    if frf.resp.ndim != 1:
+        raise InputError("mode_peaks needs a single-channel FRF (1-D resp)")
+    modes = freq_grid(mode_hz, name="mode_hz")
+    lo, hi = (frf.freq_hz[0], frf.freq_hz[-1]) if band_hz is None else map(float, band_hz)
+    if modes[0] < lo or modes[-1] > hi:
+        raise InputError(f"mode frequencies {modes.tolist()} Hz must lie in the band {lo:g}–{hi:g} Hz")
+    mids = np.sqrt(modes[1:] * modes[:-1])
+    edges = np.concatenate([[lo], mids, [hi]])
+    mag = frf.mag
+    peak_hz = np.empty(modes.size)
+    peak_mag = np.empty(modes.size)
+    for k in range(modes.size):
+        sel = np.flatnonzero((frf.freq_hz >= edges[k]) & (frf.freq_hz <= edges[k + 1]))
+        if sel.size == 0:
+            raise InputError(f"no line between {edges[k]:g} and {edges[k + 1]:g} Hz for mode {k}")
+        i = sel[np.argmax(mag[sel])]
+        peak_hz[k], peak_mag[k] = frf.freq_hz[i], mag[i]
+    return frozen(peak_hz), frozen(peak_mag)
