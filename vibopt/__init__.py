@@ -16,8 +16,16 @@ from .errors import (
     VibOptError,
     VibOptWarning,
 )
+from .controllers import (
+    Controller,
+    DVFController,
+    StateSpaceController,
+    read_controller,
+    write_controller,
+)
 from .frf import FRF, average, find_peaks, mode_peaks, parse_unit
 from .modal import ModalModel
+from .predict import LoopResponses, Predictor, loop_responses
 from .status import Status
 
 __version__ = "0.1.0"
@@ -25,6 +33,14 @@ __version__ = "0.1.0"
 __all__ = [
     "FRF",
     "ModalModel",
+    "Controller",
+    "DVFController",
+    "StateSpaceController",
+    "read_controller",
+    "write_controller",
+    "LoopResponses",
+    "Predictor",
+    "loop_responses",
     "mode_peaks",
     "Status",
     "average",

@@ -1,0 +1,243 @@
+"""Closed-loop prediction: model-free from two measurements (thesis 4.5–4.6) and model-based (7.1–7.2).
+
+With the sensor signal fed back through a controller K (negative feedback,
+u = −K·y), the closed loop from the disturbance to the sensor output is
+
+    G_clp = G / (1 + P·K)                                         (4.5, 7.2)
+
+where G is the open-loop FRF and P the plant from the controller output to
+its input (thesis G_a1vr). P is not measured; one closed-loop measurement
+G_clp⁰ taken with a known initial controller K⁰ gives it line by line,
+
+    P = (G − G_clp⁰) / (K⁰ · G_clp⁰)                              (4.6)
+
+so that the closed loop of any other controller follows from data alone. The
+loop L = P·K, sensitivity S = 1/(1+L), co-sensitivity T = L/(1+L) and the
+controller effort R = K·S (7.4) come with it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import frozen
+from .controllers import Controller
+from .errors import InputError, UnitError, VibOptWarning
+from .frf import FRF
+
+__all__ = [
+    "IllConditionedWarning",
+    "LoopResponses",
+    "Predictor",
+    "loop_responses",
+    "model_plant",
+]
+
+
+class IllConditionedWarning(VibOptWarning):
+    """The initial controller changes the response too little at some lines for 4.6 to be reliable."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LoopResponses:
+    """The loop, sensitivities, effort and closed loop of one controller on one grid.
+
+    Attributes
+    ----------
+    freq_hz : ndarray, shape (n_freq,)
+        Frequencies in Hz.
+    loop : ndarray of complex, shape (n_freq,)
+        L = P·K (dimensionless).
+    sens, cosens : ndarray of complex, shape (n_freq,)
+        S = 1/(1+L) and T = L/(1+L); S + T = 1.
+    controller : ndarray of complex, shape (n_freq,)
+        K(j2πf) in the controller's unit (V per m/s for DVF).
+    effort : ndarray of complex, shape (n_freq,)
+        R = K·S, from sensor signal to controller output (thesis 7.4).
+    g_cl : FRF
+        Predicted closed loop S·G in the open loop's unit (4.5).
+    """
+
+    freq_hz: NDArray[np.float64]
+    loop: NDArray[np.complex128]
+    sens: NDArray[np.complex128]
+    cosens: NDArray[np.complex128]
+    controller: NDArray[np.complex128]
+    effort: NDArray[np.complex128]
+    g_cl: FRF
+
+
+def loop_responses(open_loop: FRF, plant: NDArray[np.complex128], controller: Controller) -> LoopResponses:
+    """Loop responses of `controller` on the plant `plant` (P on `open_loop`'s grid).
+
+    Parameters
+    ----------
+    open_loop : FRF
+        Open-loop FRF G (single channel).
+    plant : ndarray of complex, shape (n_freq,)
+        P(j2πf) on the same grid (from :class:`Predictor` or :func:`model_plant`).
+    controller : Controller
+        Anything with ``evaluate(freq_hz)``.
+
+    Returns
+    -------
+    LoopResponses
+
+    Examples
+    --------
+    >>> from vibopt.controllers import DVFController
+    >>> g = FRF([10.0, 20.0], [1e-4, -1e-4j], unit="m/N")
+    >>> r = loop_responses(g, np.array([1e-3, 1e-3j]), DVFController(gain=100.0))
+    >>> bool(np.allclose(r.sens + r.cosens, 1.0))
+    True
+    """
+    k = np.asarray(controller.evaluate(open_loop.freq_hz), dtype=np.complex128)
+    loop = np.asarray(plant, dtype=np.complex128) * k
+    sens = 1.0 / (1.0 + loop)
+    cosens = loop * sens
+    g_cl = FRF(open_loop.freq_hz, open_loop.resp * sens, unit=open_loop.unit, label="predicted closed loop")
+    return LoopResponses(
+        freq_hz=open_loop.freq_hz,
+        loop=frozen(loop),
+        sens=frozen(sens),
+        cosens=frozen(cosens),
+        controller=frozen(k),
+        effort=frozen(k * sens),
+        g_cl=g_cl,
+    )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Predictor:
+    """Model-free closed-loop predictor built from two measurements (thesis 4.5–4.6).
+
+    Use :meth:`from_measurements`; the fields are the inputs and the
+    identified plant.
+
+    Attributes
+    ----------
+    open_loop : FRF
+        Measured open loop G.
+    closed_loop_initial : FRF
+        Closed loop G_clp⁰ measured with `initial_controller`.
+    initial_controller : Controller
+        K⁰.
+    plant : ndarray of complex, shape (n_freq,)
+        P = (G − G_clp⁰)/(K⁰·G_clp⁰), controller output → controller input.
+    ill_conditioned_hz : ndarray of float
+        Lines where |K⁰·P| = |G/G_clp⁰ − 1| is below the threshold: there the
+        two measurements barely differ and P is dominated by noise.
+    """
+
+    open_loop: FRF
+    closed_loop_initial: FRF
+    initial_controller: Controller
+    plant: NDArray[np.complex128]
+    ill_conditioned_hz: NDArray[np.float64]
+
+    @classmethod
+    def from_measurements(
+        cls,
+        open_loop: FRF,
+        closed_loop_initial: FRF,
+        initial_controller: Controller,
+        *,
+        min_initial_loop: float = 1e-3,
+    ) -> Predictor:
+        """Identify the plant P from the open loop and the initial closed loop (4.6).
+
+        Parameters
+        ----------
+        open_loop, closed_loop_initial : FRF
+            Single-channel FRFs on the same grid and in the same unit.
+        initial_controller : Controller
+            The controller K⁰ the closed loop was measured with.
+        min_initial_loop : float, optional
+            Lines with |K⁰·P| below this are reported as ill-conditioned
+            (with an :class:`IllConditionedWarning`). Default 1e-3.
+
+        Raises
+        ------
+        InputError
+            If the grids differ (interpolate one onto the other first), the
+            FRFs are multi-channel, or K⁰ or G_clp⁰ is zero at a line.
+        UnitError
+            If the two FRFs have different units.
+        """
+        g, gcl0 = open_loop, closed_loop_initial
+        if g.resp.ndim != 1 or gcl0.resp.ndim != 1:
+            raise InputError("the prediction needs single-channel FRFs (1-D resp)")
+        if g.unit != gcl0.unit:
+            raise UnitError(f"open loop is in {g.unit!r} but the initial closed loop in {gcl0.unit!r}")
+        if not np.array_equal(g.freq_hz, gcl0.freq_hz):
+            raise InputError(
+                f"the open loop ({g.n_freq} lines, {g.freq_hz[0]:g}–{g.freq_hz[-1]:g} Hz) and the initial "
+                f"closed loop ({gcl0.n_freq} lines, {gcl0.freq_hz[0]:g}–{gcl0.freq_hz[-1]:g} Hz) are on "
+                "different grids; interpolate one onto the other (FRF.interpolate) first"
+            )
+        k0 = np.asarray(initial_controller.evaluate(g.freq_hz), dtype=np.complex128)
+        denom = k0 * gcl0.resp
+        zero = np.flatnonzero(denom == 0)
+        if zero.size:
+            i = int(zero[0])
+            raise InputError(f"K0·G_clp0 is zero at {g.freq_hz[i]:g} Hz (line {i}); P cannot be identified")
+        plant = (g.resp - gcl0.resp) / denom
+        weak = np.abs(g.resp / gcl0.resp - 1.0) < min_initial_loop
+        ill = g.freq_hz[weak]
+        if ill.size:
+            warnings.warn(
+                f"the initial controller changes the response by less than {min_initial_loop:g} (relative) "
+                f"at {ill.size} of {g.n_freq} lines ({ill[0]:g}–{ill[-1]:g} Hz): the plant identified there "
+                "by (4.6) is dominated by measurement noise; use a stronger K0 or exclude those lines",
+                IllConditionedWarning,
+                stacklevel=2,
+            )
+        return cls(g, gcl0, initial_controller, frozen(plant), frozen(ill.copy()))
+
+    @property
+    def freq_hz(self) -> NDArray[np.float64]:
+        """The common frequency grid in Hz."""
+        return self.open_loop.freq_hz
+
+    def predict(self, controller: Controller) -> LoopResponses:
+        """Predicted loop responses and closed loop of `controller` (4.5)."""
+        return loop_responses(self.open_loop, self.plant, controller)
+
+
+def model_plant(
+    freq_hz: NDArray[np.float64], path: FRF, actuator: FRF
+) -> NDArray[np.complex128]:
+    """Plant P seen by a velocity-feedback controller, from a model (thesis 7.2).
+
+    P(jω) = G_act(jω) · (jω)^(1−n) · H(jω), n the motion order of `path`'s
+    unit (receptance 0, mobility 1, accelerance 2), so that P maps actuator
+    volts to sensor velocity in m/s.
+
+    Parameters
+    ----------
+    freq_hz : ndarray, shape (n_freq,)
+        Frequencies in Hz (both FRFs must be on this grid).
+    path : FRF
+        Actuator-point → sensor response per newton (m/N, m/s/N or m/s^2/N);
+        equal to the open loop when the actuator is at the disturbance point.
+    actuator : FRF
+        Actuator force model in N/V.
+
+    Raises
+    ------
+    UnitError
+        If `path` is not per newton or `actuator` not in N/V.
+    InputError
+        If the grids differ from `freq_hz`.
+    """
+    if actuator.unit != "N/V":
+        raise UnitError(f"the actuator model must be in N/V, got {actuator.unit!r}")
+    for name, h in (("path", path), ("actuator", actuator)):
+        if not np.array_equal(h.freq_hz, freq_hz):
+            raise InputError(f"{name} is not on the requested grid; interpolate it first")
+    velocity = path.to_mobility()
+    return frozen(actuator.resp * velocity.resp)
