@@ -26,6 +26,13 @@ from .controllers import (
 from .frf import FRF, average, find_peaks, mode_peaks, parse_unit
 from .modal import ModalModel
 from .predict import LoopResponses, Predictor, loop_responses
+from .stability import (
+    Margins,
+    NyquistCertificate,
+    nyquist_check,
+    pole_check,
+    stability_margins,
+)
 from .status import Status
 
 __version__ = "0.1.0"
@@ -41,6 +48,11 @@ __all__ = [
     "LoopResponses",
     "Predictor",
     "loop_responses",
+    "Margins",
+    "NyquistCertificate",
+    "nyquist_check",
+    "pole_check",
+    "stability_margins",
     "mode_peaks",
     "Status",
     "average",
