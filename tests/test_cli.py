@@ -1,0 +1,103 @@
+"""The ``vibopt`` command: problems, export, frf info, demo, and clean refusal of bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vibopt.cli import main
+from vibopt.io import read_frf
+from vibopt.problems import list_problems
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_problems_lists_every_case(capsys):
+    code, out, _ = run(["problems"], capsys)
+    assert code == 0
+    names = [line.split()[0] for line in out.strip().splitlines()]
+    assert names == [name for name, _ in list_problems()]
+    assert {"flexure", "lab_box", "production_box", "ram_machine", "counter_phase"} <= set(names)
+
+
+def test_export_then_info_reports_the_flexure_peaks(tmp_path, capsys):
+    code, _, _ = run(["problems", "export", "flexure", str(tmp_path / "f")], capsys)
+    assert code == 0
+    for name in ["open_loop.csv", "closed_loop_initial.csv", "actuator.csv", "initial_controller.toml",
+                 "problem.toml"]:
+        assert (tmp_path / "f" / name).is_file()
+    code, out, _ = run(["frf", "info", str(tmp_path / "f" / "open_loop.csv"), "--json"], capsys)
+    assert code == 0
+    info = json.loads(out)
+    assert set(info) == {"n_lines", "freq_min_hz", "freq_max_hz", "unit", "peaks_hz"}
+    assert info["unit"] == "m/N"
+    assert info["n_lines"] == read_frf(tmp_path / "f" / "open_loop.csv").n_freq
+    # Table 6-4: 45.6531 and 95.8730 Hz; the damped receptance peak sits slightly below fn
+    assert info["peaks_hz"][0] == pytest.approx(45.65, abs=0.15)
+    assert info["peaks_hz"][1] == pytest.approx(95.87, abs=0.25)
+
+
+def test_ram_machine_export_has_one_folder_per_configuration(tmp_path, capsys):
+    code, _, _ = run(["problems", "export", "ram_machine", str(tmp_path / "r")], capsys)
+    assert code == 0
+    subdirs = sorted(p for p in (tmp_path / "r").iterdir() if p.is_dir())
+    assert len(subdirs) >= 2
+    for d in subdirs:
+        assert (d / "open_loop.csv").is_file() and (d / "closed_loop_initial.csv").is_file()
+    assert (tmp_path / "r" / "problem.toml").is_file()
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("# unit: m/N\nfreq_hz,real,imag\n1.0,1.0,0.0\n2.0,nan,0.0\n", r"line 4"),
+        ("# unit: m/N\nfreq_hz,real,imag\n1.0,1.0,0.0\n1.0,2.0,0.0\n", r"line 4.*repeated"),
+        ("# unit: m/N\nfreq_hz,real,imag\n1.0,1.0\n2.0,2.0\n", r"line 3"),
+    ],
+    ids=["nan", "repeated-frequency", "missing-column"],
+)
+def test_bad_csv_is_refused_with_one_line_and_no_traceback(tmp_path, capsys, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    code, out, err = run(["frf", "info", str(path)], capsys)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "bad.csv" in err
+    assert __import__("re").search(match, err, flags=__import__("re").IGNORECASE)
+
+
+def test_unknown_problem_and_missing_file_exit_2(tmp_path, capsys):
+    code, _, err = run(["problems", "export", "nope", str(tmp_path / "x")], capsys)
+    assert code == 2 and "flexure" in err  # the message lists the available problems
+    code, _, err = run(["frf", "info", str(tmp_path / "missing.csv")], capsys)
+    assert code == 2 and "file not found" in err
+
+
+def test_frf_info_unit_option_for_files_without_a_unit(tmp_path, capsys):
+    f = np.linspace(10.0, 100.0, 901)
+    g = 1 / (40.0**2 - f**2 + 2j * 0.02 * 40.0 * f)
+    lines = ["freq_hz,real,imag"] + [f"{a:.17g},{b.real:.17g},{b.imag:.17g}" for a, b in zip(f, g)]
+    (tmp_path / "h.csv").write_text("\n".join(lines) + "\n")
+    code, out, _ = run(["frf", "info", str(tmp_path / "h.csv"), "--json"], capsys)
+    assert json.loads(out)["unit"] == "unknown"
+    code, out, _ = run(["frf", "info", str(tmp_path / "h.csv"), "--json", "--unit", "m/s^2/N"], capsys)
+    assert json.loads(out)["unit"] == "m/s^2/N"
+    assert json.loads(out)["peaks_hz"][0] == pytest.approx(40.0, abs=0.1)
+
+
+def test_demo_runs_and_writes_its_report(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "vibopt.cli", "demo", "--out", str(tmp_path / "demo")],
+        capture_output=True, text=True, timeout=300, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "demo" / "bode_open_closed.png").stat().st_size > 10_000
+    assert "flexure" in proc.stdout
