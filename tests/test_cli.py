@@ -96,7 +96,7 @@ def test_frf_info_unit_option_for_files_without_a_unit(tmp_path, capsys):
 def test_demo_runs_and_writes_its_report(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "vibopt.cli", "demo", "--out", str(tmp_path / "demo")],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "demo" / "bode_open_closed.png").stat().st_size > 10_000

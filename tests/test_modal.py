@@ -8,6 +8,8 @@ import tomllib
 import control
 import numpy as np
 import pytest
+
+from vibopt import _toml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -297,9 +299,8 @@ def test_dict_round_trip(name: str) -> None:
 
 
 def test_toml_round_trip_under_model_table() -> None:
-    tomli_w = pytest.importorskip("tomli_w")
     model = two_mode_model()
-    text = tomli_w.dumps({"model": model.to_dict()})
+    text = _toml.dumps({"model": model.to_dict()})
     assert ModalModel.from_dict(tomllib.loads(text)["model"]) == model
 
 

@@ -495,7 +495,7 @@ def test_export_refuses_a_non_empty_folder(tmp_path):
 
 
 def test_read_problem_file_errors(tmp_path):
-    with pytest.raises(FileFormatError, match="no such file"):
+    with pytest.raises(FileFormatError, match="file not found"):
         read_problem_file(tmp_path / "problem.toml")
     path = export_problem("flexure", tmp_path / "p")
     text = path.read_text(encoding="utf-8")

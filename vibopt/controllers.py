@@ -40,8 +40,6 @@ import dataclasses
 import math
 import numbers
 import os
-import sys
-import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,14 +50,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as _signal
 
+from . import _toml
 from ._cplx import Cplx
 from ._validate import freq_grid, positive_scalar
 from .errors import FileFormatError, InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 __all__ = [
     "BUTTERWORTH_ZETA",
@@ -920,8 +914,6 @@ def read_controller(path: str | os.PathLike[str]) -> DVFController:
         or its table is invalid (unknown key, missing ``type``, unknown type,
         wrong value type, bad value, partial compensation); the message
         starts with the file name and names the key.
-    OSError
-        If the file cannot be opened.
 
     Examples
     --------
@@ -933,11 +925,7 @@ def read_controller(path: str | os.PathLike[str]) -> DVFController:
     29.0
     """
     path = Path(path)
-    with path.open("rb") as fh:
-        try:
-            data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise FileFormatError(f"{path}: not valid TOML ({exc}); fix the syntax") from exc
+    data = _toml.load(path)
     try:
         _check_table(data, "", ("controller",))
         if "controller" not in data:
@@ -981,28 +969,5 @@ def write_controller(controller: DVFController, path: str | os.PathLike[str]) ->
             f"only a DVFController can be written as a controller file, got "
             f"{type(controller).__name__}"
         )
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(_toml_text(controller.to_dict()))
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    _toml.write_atomic(path, _toml.dumps({"controller": controller.to_dict()}))
 
-
-def _toml_text(table: dict[str, Any]) -> str:
-    """TOML text of a ``[controller]`` table with an optional compensation sub-table."""
-    lines = ["[controller]"]
-    for key, value in table.items():
-        if key == "compensation":
-            continue
-        comment = "  # V per m/s, signed" if key == "gain" else ""
-        text = f'"{value}"' if isinstance(value, str) else repr(float(value))
-        lines.append(f"{key} = {text}{comment}")
-    if "compensation" in table:
-        lines.append("")
-        lines.append("[controller.compensation]")
-        lines += [f"{k} = {float(v)!r}" for k, v in table["compensation"].items()]
-    return "\n".join(lines) + "\n"

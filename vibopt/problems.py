@@ -36,11 +36,9 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import json
 import math
 import os
 import re
-import sys
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -52,17 +50,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _toml
 from ._validate import freq_grid, frozen
 from .controllers import DVFController, read_controller, write_controller
 from .errors import FileFormatError, InputError, UnitError
 from .frf import FRF, parse_unit, quantity_of
 from .io import read_frf, write_csv
 from .modal import ModalModel
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 __all__ = [
     "Configuration",
@@ -482,16 +476,6 @@ def _in_file(path: Path) -> Iterator[None]:
         raise FileFormatError(f"{path}: {exc}") from exc
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise FileFormatError(f"{path}: not valid TOML ({exc}); fix the syntax") from exc
-    except FileNotFoundError as exc:
-        raise FileFormatError(f"{path}: no such file") from exc
-
-
 def _check_keys(table: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
     if not isinstance(table, Mapping):
         raise InputError(f"{where} must be a table, got {type(table).__name__} {table!r}")
@@ -786,7 +770,7 @@ def list_problems() -> list[tuple[str, str]]:
     out = []
     for name in _case_names():
         path = _library() / name / "case.toml"
-        text = str(_read_toml(path).get("description", "")).strip()
+        text = str(_toml.load(path).get("description", "")).strip()
         out.append((name, text.splitlines()[0] if text else ""))
     return out
 
@@ -832,7 +816,7 @@ def load_problem(
     seed = None if seed is None else _integer(seed, "seed", 0)
     path = case_dir / "case.toml"
     with _in_file(path):
-        return _problem_from_case(name, case_dir, _read_toml(path), snr_db, seed)
+        return _problem_from_case(name, case_dir, _toml.load(path), snr_db, seed)
 
 
 def load_reference(name: str) -> tuple[ReferenceValue, ...]:
@@ -864,7 +848,7 @@ def load_reference(name: str) -> tuple[ReferenceValue, ...]:
     path = _case_dir(name) / "reference.toml"
     fields = [f.name for f in dataclasses.fields(ReferenceValue)]
     with _in_file(path):
-        rows = _check_keys(_read_toml(path), "reference.toml", ("row",)).get("row", [])
+        rows = _check_keys(_toml.load(path), "reference.toml", ("row",)).get("row", [])
         out = []
         for i, row in enumerate(rows):
             row = _check_keys(row, f"[[row]] {i}", tuple(fields))
@@ -882,47 +866,6 @@ def load_reference(name: str) -> tuple[ReferenceValue, ...]:
 
 
 # --------------------------------------------------------------------------- problem files
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise InputError(f"cannot write the non-finite number {value!r} to TOML")
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # a JSON string is a TOML basic string
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise InputError(f"cannot write {type(value).__name__} {value!r} to TOML")
-
-
-def _toml_lines(table: Mapping[str, Any], prefix: str = "") -> list[str]:
-    """TOML lines of a table: its keys, then its sub-tables, then its arrays of tables."""
-    keys, tables, arrays = [], [], []
-    for key, value in table.items():
-        if isinstance(value, Mapping):
-            tables.append((key, value))
-        elif (
-            isinstance(value, (list, tuple))
-            and value
-            and all(isinstance(v, Mapping) for v in value)
-        ):
-            arrays.append((key, value))
-        else:
-            keys.append(f"{key} = {_toml_value(value)}")
-    for key, value in tables:
-        implicit = value and all(isinstance(v, Mapping) for v in value.values())  # a super-table
-        keys += ([] if implicit else ["", f"[{prefix}{key}]"]) + _toml_lines(
-            value, f"{prefix}{key}."
-        )
-    for key, items in arrays:
-        for item in items:
-            keys += ["", f"[[{prefix}{key}]]", *_toml_lines(item, f"{prefix}{key}.")]
-    return keys
-
-
 def _prepare_target(target: Path, overwrite: bool) -> None:
     if target.exists() and not target.is_dir():
         raise InputError(f"the export target {target} is a file; give a folder")
@@ -1042,7 +985,7 @@ def export_problem(
     doc["configuration"] = entries
     header = "# vibopt tuning problem; the layout is documented in vibopt's problems/README.md\n"
     path = target / "problem.toml"
-    path.write_text(header + "\n".join(_toml_lines(doc)) + "\n", encoding="utf-8")
+    _toml.write_atomic(path, header + _toml.dumps(doc))
     return path
 
 
@@ -1157,6 +1100,6 @@ def read_problem_file(path: str | os.PathLike[str]) -> Problem:
     path = Path(path)
     if path.is_dir():
         path = path / "problem.toml"
-    data = _read_toml(path)
+    data = _toml.load(path)
     with _in_file(path):
         return _problem_from_file(path, data)
