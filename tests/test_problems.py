@@ -323,12 +323,13 @@ def test_noise_has_the_stated_sigma(clean):
     for key in ("open_loop", "closed_loop_initial", "actuator"):
         true = getattr(exact, key).resp
         res = getattr(noisy, key).resp - true
-        sigma = np.sqrt(np.mean(np.abs(true) ** 2)) * 10.0 ** (-snr_db / 20.0)
+        sigma = np.abs(true) * 10.0 ** (-snr_db / 20.0)  # relative noise: σ(f) = |F(f)| 10^(-snr/20)
         n = true.size  # σ̂² has relative standard deviation 1/sqrt(n) (2 % here): 5 sd
-        assert abs(np.mean(np.abs(res) ** 2) / sigma**2 - 1.0) < 5.0 / np.sqrt(n), key
-        for part in (res.real, res.imag):  # half of σ² in each part (relative sd sqrt(2/n))
-            assert abs(np.mean(part**2) / (sigma**2 / 2.0) - 1.0) < 5.0 * np.sqrt(2.0 / n), key
-        residuals.append(res / sigma)
+        z = res / sigma  # standard complex normal when the model holds
+        assert abs(np.mean(np.abs(z) ** 2) - 1.0) < 5.0 / np.sqrt(n), key
+        for part in (z.real, z.imag):  # half of σ² in each part (relative sd sqrt(2/n))
+            assert abs(np.mean(part**2) / 0.5 - 1.0) < 5.0 * np.sqrt(2.0 / n), key
+        residuals.append(z)
     for a, b in [(0, 1), (0, 2), (1, 2)]:  # independent streams: correlation ~ N(0, 1/n)
         assert abs(np.vdot(residuals[a], residuals[b]) / n) < 5.0 / np.sqrt(n)
 

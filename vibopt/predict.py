@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import median_filter
 
 from ._validate import frozen
 from .controllers import Controller
@@ -129,8 +130,9 @@ class Predictor:
     plant : ndarray of complex, shape (n_freq,)
         P = (G − G_clp⁰)/(K⁰·G_clp⁰), controller output → controller input.
     ill_conditioned_hz : ndarray of float
-        Lines where |K⁰·P| = |G/G_clp⁰ − 1| is below the threshold: there the
-        two measurements barely differ and P is dominated by noise.
+        Lines where |K⁰·P| = |G/G_clp⁰ − 1| (running median) is below the
+        threshold: there the two measurements barely differ and P is
+        dominated by noise.
     """
 
     open_loop: FRF
@@ -157,8 +159,10 @@ class Predictor:
         initial_controller : Controller
             The controller K⁰ the closed loop was measured with.
         min_initial_loop : float, optional
-            Lines with |K⁰·P| below this are reported as ill-conditioned
-            (with an :class:`IllConditionedWarning`). Default 1e-3.
+            Lines where |K⁰·P| = |G/G_clp⁰ − 1|, as a running median over 9
+            lines, is below this are reported as ill-conditioned (with an
+            :class:`IllConditionedWarning`): there (4.6) amplifies the
+            relative measurement noise by about 1/|K⁰·P|. Default 1e-3.
 
         Raises
         ------
@@ -186,7 +190,10 @@ class Predictor:
             i = int(zero[0])
             raise InputError(f"K0·G_clp0 is zero at {g.freq_hz[i]:g} Hz (line {i}); P cannot be identified")
         plant = (g.resp - gcl0.resp) / denom
-        weak = np.abs(g.resp / gcl0.resp - 1.0) < min_initial_loop
+        # a running median over 9 lines, so that single lines where noise happens to cancel the
+        # difference are not reported, while a band where K0 is systematically weak is
+        initial_loop = np.abs(g.resp / gcl0.resp - 1.0)
+        weak = median_filter(initial_loop, size=min(9, g.n_freq), mode="nearest") < min_initial_loop
         ill = g.freq_hz[weak]
         if ill.size:
             warnings.warn(

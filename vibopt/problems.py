@@ -28,8 +28,11 @@ The physics every case follows
   measurements.
 * The "measured" FRFs are the exact model responses (never the prediction
   formula 4.6) plus seeded complex Gaussian noise, independent for each FRF:
-  σ = rms(|F_true| over the grid) · 10^(−snr_db/20) per line, split equally
-  between the real and imaginary parts. ``snr_db=None`` means noise-free.
+  σ(f) = |F_true(f)| · 10^(−snr_db/20) at each line (relative noise, the
+  random-error model of an H1 estimate, whose relative standard deviation
+  √(1−γ²)/(|γ|√(2 n_avg)) does not depend on the response level), split
+  equally between the real and imaginary parts. ``snr_db=None`` means
+  noise-free.
 """
 
 from __future__ import annotations
@@ -626,11 +629,11 @@ def _name(value: Any, where: str) -> str:
 
 # --------------------------------------------------------------------------- synthetic data
 def _add_noise(frf: FRF, snr_db: float | None, rng: np.random.Generator) -> FRF:
-    """Add complex Gaussian noise of rms σ = rms|F| · 10^(−snr_db/20), half in each part."""
+    """Add complex Gaussian noise of rms σ(f) = |F(f)| · 10^(−snr_db/20) per line, half in each part."""
     if snr_db is None:
         return frf
-    sigma = float(np.sqrt(np.mean(np.abs(frf.resp) ** 2))) * 10.0 ** (-snr_db / 20.0)
-    noise = rng.normal(scale=sigma / math.sqrt(2.0), size=(2, frf.n_freq))
+    sigma = np.abs(frf.resp) * 10.0 ** (-snr_db / 20.0)
+    noise = rng.normal(size=(2, frf.n_freq)) * (sigma / math.sqrt(2.0))
     return FRF(frf.freq_hz, frf.resp + noise[0] + 1j * noise[1], unit=frf.unit, label=frf.label)
 
 
