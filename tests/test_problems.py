@@ -205,7 +205,7 @@ def test_flexure_tuning_grid_holds_table_7_1(clean):
 
 
 def test_flexure_thesis_dvf_is_stable_and_damps_both_modes(clean):
-    """The assumed shaker with Table 7-1's DVF: stable, both modes reduced (README numbers)."""
+    """The calibrated shaker with Table 7-1's DVF: stable, both modes reduced (README numbers)."""
     p, ref = clean["flexure"], reference("flexure")
     cfg = p.configurations[0]
     k = DVFController(gain=ref["dvf gain"].value, hpf_hz=29.0, lpf_hz=62.0)
@@ -217,7 +217,7 @@ def test_flexure_thesis_dvf_is_stable_and_damps_both_modes(clean):
     for lo, hi in [(30.0, 75.0), (75.0, 130.0)]:
         band = (f > lo) & (f < hi)
         reductions.append(100.0 * (1.0 - g_cl.mag[band].max() / g.mag[band].max()))
-    np.testing.assert_allclose(reductions, [82.76, 57.20], atol=0.01)
+    np.testing.assert_allclose(reductions, [82.86, 52.45], atol=0.01)
 
 
 # ------------------------------------------------------------------------ the boxes
