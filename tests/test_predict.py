@@ -81,6 +81,39 @@ def test_bad_inputs_are_reported():
         Predictor.from_measurements(g, g.to_accelerance(), k0)
     # a closed loop that barely differs from the open loop: the division (4.6) is ill-conditioned
     tiny = FRF(FREQ_HZ, g.resp * (1 - 1e-6), unit="m/N")
-    with pytest.warns(IllConditionedWarning, match="less than 0.001 .* at 2450 of 2450 lines"):
+    with pytest.warns(IllConditionedWarning, match="less than 0.0001 .* at 2450 of 2450 lines"):
         pred = Predictor.from_measurements(g, tiny, k0)
     assert pred.ill_conditioned_hz.size == FREQ_HZ.size
+
+
+def test_thesis_dvf_through_the_prediction_on_the_noisy_flexure():
+    """Table 7-1's DVF (gain -750, HPF 29 Hz, LPF 62 Hz) predicted from the two noisy measurements.
+
+    Tolerance: 4 percentage points on the reductions; on the peaks see below. The flexure's actuator is
+    calibrated to these targets with residuals of +1.9 / +0.5 points and 0.5 / 0.4 Hz
+    (tools/calibrate_flexure.py); on top of that, the 40 dB measurement noise, amplified by (4.6) where
+    |K0 P| is small, biases the predicted mode-2 reduction down by about 3 points (mean over seeds).
+    """
+    from vibopt.frf import mode_peaks
+    from vibopt.problems import load_problem
+    from vibopt.stability import nyquist_check
+
+    problem = load_problem("flexure")
+    g = problem.open_loop
+    pred = Predictor.from_measurements(g, problem.closed_loop_initial, problem.initial_controller)
+    dvf = DVFController(gain=-750.0, hpf_hz=29.0, lpf_hz=62.0)
+    r = pred.predict(dvf)
+
+    def loop_fn(freq_hz):
+        plant = np.interp(freq_hz, g.freq_hz, pred.plant.real) + 1j * np.interp(freq_hz, g.freq_hz, pred.plant.imag)
+        return plant * dvf.evaluate(freq_hz)
+
+    cert = nyquist_check(r.freq_hz, r.loop, loop_fn=loop_fn)
+    assert cert.stable and cert.encirclements == 0, cert.notes
+    _, before = mode_peaks(g, [45.65, 95.87])
+    after_hz, after = mode_peaks(r.g_cl, [45.65, 95.87])
+    reduction_pct = 100 * (1 - after / before)
+    np.testing.assert_allclose(reduction_pct, [81.0, 52.0], atol=4.0)  # Table 7-2, DVF row
+    # thesis 7.3.3: 46 -> 56, 95.5 -> 90.5 Hz. The damped mode-1 peak is flat (within 2 % of its maximum
+    # from 53.1 to 57.9 Hz, noise-free), so 1 % noise moves its argmax by up to about 2.5 Hz.
+    assert abs(after_hz[0] - 56.0) <= 2.5 and abs(after_hz[1] - 90.5) <= 1.0, after_hz

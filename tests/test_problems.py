@@ -10,6 +10,8 @@ import control
 import numpy as np
 import pytest
 
+from vibopt.stability import stability_margins
+
 from vibopt.controllers import DVFController
 from vibopt.errors import FileFormatError, InputError, UnitError
 from vibopt.frf import FRF, find_peaks
@@ -291,7 +293,10 @@ def test_initial_closed_loop_is_stable_and_exact(clean, name, index):
     expected = system.frequency_response(TWO_PI * f).complex.ravel()
     np.testing.assert_allclose(cfg.closed_loop_initial.resp, expected, rtol=1e-9)
     loop = cfg.plant() * p.initial_controller.evaluate(f)
-    assert 0.1 < np.abs(loop).max() < 1.0  # modest, yet visible above the default noise
+    # safe (gain margin >= 2, max |S| <= 1.3), yet with a loop gain visible above the default noise
+    margins = stability_margins(f, loop)
+    assert margins.gain_margin >= 2.0 and np.abs(1 / (1 + loop)).max() <= 1.3
+    assert np.abs(loop).max() > 0.1
 
 
 @pytest.mark.parametrize(("name", "index"), CONFIGS, ids=[f"{n}-{i}" for n, i in CONFIGS])

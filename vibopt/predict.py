@@ -148,7 +148,7 @@ class Predictor:
         closed_loop_initial: FRF,
         initial_controller: Controller,
         *,
-        min_initial_loop: float = 1e-3,
+        min_initial_loop: float = 1e-4,
     ) -> Predictor:
         """Identify the plant P from the open loop and the initial closed loop (4.6).
 
@@ -162,7 +162,7 @@ class Predictor:
             Lines where |K⁰·P| = |G/G_clp⁰ − 1|, as a running median over 9
             lines, is below this are reported as ill-conditioned (with an
             :class:`IllConditionedWarning`): there (4.6) amplifies the
-            relative measurement noise by about 1/|K⁰·P|. Default 1e-3.
+            relative measurement noise by about 1/|K⁰·P|. Default 1e-4.
 
         Raises
         ------
