@@ -1,0 +1,136 @@
+"""Tests of the chapter-7 pipeline pieces: weights, augw, reduction, discretisation, flexure design."""
+
+from __future__ import annotations
+
+import argparse
+import cmath
+import json
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+from vibopt.errors import InputError
+from vibopt.problems import load_problem
+from vibopt.robust import actuated_plant, augw, hinf_norm
+from vibopt.robust._ss import lower_lft, matrices
+from vibopt.robust.command import register
+from vibopt.robust.design import design_controller
+from vibopt.robust.reduce import balanced_truncation, discretize
+from vibopt.robust.weights import band_pass, control_weight, makeweight, sensitivity_weight
+
+S = control.tf("s")
+
+
+@pytest.fixture(scope="module")
+def flexure():
+    return load_problem("flexure", snr_db=None)
+
+
+def test_augw_closed_loop_is_weighted_sensitivities() -> None:
+    g, w1, w2, k = 2 / (S + 1), 3 / (S + 0.1), control.tf([0.5], [1.0]), control.tf([4.0], [1.0, 10.0])
+    cl = lower_lft(matrices(augw(g, w1, w2)), matrices(control.ss(k)), 1, 1)
+    s_jw = 1.0 / (1.0 + g(2j) * k(2j))
+    got = control.ss(*cl)(2j).ravel()
+    assert got == pytest.approx(np.array([w1(2j) * s_jw, w2(2j) * k(2j) * s_jw]), rel=1e-10)
+
+
+def test_actuated_plant_matches_problem_plant(flexure) -> None:
+    cfg = flexure.configurations[0]
+    f = np.array([20.0, 45.6531, 95.873, 200.0])
+    p = actuated_plant(cfg.actuator_path, cfg.actuator_model)
+    assert np.array([p(2j * np.pi * fi) for fi in f]).ravel() == pytest.approx(cfg.plant(f), rel=1e-10)
+
+
+def test_thesis_weights(flexure) -> None:
+    cfg = flexure.configurations[0]
+    f = band_pass(20.0, 120.0)
+    assert abs(f(2j * np.pi * 20.0)) == pytest.approx(1 / np.sqrt(2), rel=1e-3)  # Butterworth corner
+    w1 = sensitivity_weight(cfg.actuator_path, norm="inf", hp_hz=1e-3, lp_hz=1e4)
+    assert hinf_norm(w1) == pytest.approx(1.0, rel=1e-3)  # G_d/‖G_d‖∞ with a transparent F
+    plant = actuated_plant(cfg.actuator_path, cfg.actuator_model)
+    assert control_weight(0.05, plant).D[0, 0] == pytest.approx(0.05 * hinf_norm(plant))
+    w = makeweight(100.0, 10.0, 0.5)
+    assert abs(w(2j * np.pi * 10.0)) == pytest.approx(1.0, rel=1e-12)
+    assert abs(w(0j)) == pytest.approx(100.0)
+    with pytest.raises(InputError, match="strictly between"):
+        makeweight(0.5, 10.0, 100.0, mag=1000.0)
+
+
+def test_balanced_truncation_error_bound_and_balred() -> None:
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((8, 8))
+    sys = control.ss(a, rng.standard_normal((8, 1)), rng.standard_normal((1, 8)), 0.0)
+    sys = control.ss(sys.A - (np.max(sys.poles().real) + 0.5) * np.eye(8), sys.B, sys.C, sys.D)
+    for method in ("truncate", "matchdc"):
+        red = balanced_truncation(sys, 3, method=method)
+        err = hinf_norm(control.ss(sys) - red.system)
+        assert red.hankel_sv[3] <= err <= red.error_bound * (1 + 1e-9)
+        ref = control.balred(sys, 3, method=method)
+        assert hinf_norm(control.ss(ref) - red.system) < 1e-6 * hinf_norm(sys)
+    with pytest.raises(InputError, match="order must be an integer"):
+        balanced_truncation(sys, 9)
+
+
+def test_truncation_keeps_unstable_poles() -> None:
+    sys = control.ss(1 / (S - 1) + 1 / (S + 1) + 0.01 / (S + 100))
+    red = balanced_truncation(sys, 2)
+    assert red.n_unstable == 1
+    assert np.sort(red.system.poles().real)[-1] == pytest.approx(1.0)
+
+
+def test_tustin_prewarp_exact_at_prewarp_frequency() -> None:
+    k = control.tf([1.0, 0.0], [1.0, 2 * 0.05 * 300.0, 300.0**2])
+    kd = discretize(k, 4000.0, prewarp_hz=47.0)
+    w = 2 * np.pi * 47.0
+    assert kd(cmath.exp(1j * w / 4000.0)) == pytest.approx(k(1j * w), rel=1e-10)
+    plain = discretize(k, 4000.0)
+    assert abs(plain(cmath.exp(1j * w / 4000.0)) - k(1j * w)) > 1e-6 * abs(k(1j * w))
+    with pytest.raises(InputError, match="below Nyquist"):
+        discretize(k, 4000.0, prewarp_hz=2500.0)
+
+
+# The flexure's K0 barely changes the response at some lines, so predict may warn that the plant
+# identified there is noise-dominated; that is predict's diagnostic, not under test here.
+_IGNORE_ILL = pytest.mark.filterwarnings("ignore::vibopt.predict.IllConditionedWarning")
+
+
+@_IGNORE_ILL
+@pytest.mark.parametrize("method", ["hinf", "h2"])
+def test_flexure_routes_agree(flexure, method: str) -> None:
+    ric = design_controller(flexure, method=method)
+    lmi = design_controller(flexure, method=method, route="lmi")
+    if method == "h2":
+        assert lmi.synthesis.gamma == pytest.approx(ric.synthesis.gamma, rel=2e-3)
+    else:  # the H∞ LMI reconstruction on the 14-state flexure is ill-conditioned (report)
+        assert lmi.synthesis.bound == pytest.approx(ric.synthesis.gamma, rel=0.1)
+    assert ric.synthesis.ok and np.all(np.real(ric.synthesis.closed_loop.poles()) < 0)
+
+
+@_IGNORE_ILL
+def test_flexure_table_7_2_pattern_with_4th_order_4khz_controllers(flexure) -> None:
+    hinf = design_controller(flexure, method="hinf", order=4, sample_rate_hz=4000.0)
+    h2 = design_controller(flexure, method="h2", order=4, sample_rate_hz=4000.0)
+    assert hinf.stable and h2.stable and hinf.order == h2.order == 4
+    assert hinf.controller.sample_rate_hz == 4000.0
+    # thesis Table 7-2: H∞ 85 % / 39 %, H2 80 % / 63 %
+    assert hinf.mode_reduction_pct[0] > hinf.mode_reduction_pct[1] + 20.0
+    assert h2.mode_reduction_pct == pytest.approx([80.0, 63.0], abs=8.0)
+    assert h2.max_sensitivity < 2.0  # thesis: "sensitivity ... maintained under two"
+
+
+@_IGNORE_ILL
+def test_synth_command_json(tmp_path: Path) -> None:
+    parser = argparse.ArgumentParser(prog="vibopt")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(
+        ["synth", "--problem", "flexure", "--method", "h2", "--order", "4", "--fs-hz", "4000",
+         "--json", "--out", str(tmp_path)]
+    )
+    rc = args.func(args)
+    data = json.loads((tmp_path / "synth.json").read_text())
+    assert set(data) == {"method", "route", "gamma", "order", "stable", "mode_reduction_pct",
+                         "max_sensitivity", "seconds"}
+    assert rc == 0 and data["stable"] and data["order"] == 4
+    assert np.load(tmp_path / "controller.npz")["dt"] == pytest.approx(1 / 4000.0)

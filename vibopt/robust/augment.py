@@ -1,0 +1,153 @@
+"""Mixed-sensitivity augmentation (the ``augw`` layout) and the actuated flexure plant."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import control
+import numpy as np
+import scipy.linalg as la
+
+from ..errors import InputError
+from ..modal import ModalModel
+from ._ss import Realization, matrices, to_statespace
+
+__all__ = ["augw", "actuated_plant"]
+
+
+def _weight(w: Any, name: str, size: int) -> Realization:
+    """A weight as a realisation with `size` inputs and outputs (a scalar weight is repeated)."""
+    real = matrices(control.ss([], [], [], [[float(w)]]) if np.isscalar(w) else w, name)
+    if real.b.shape[1] == real.c.shape[0] == 1 and size > 1:
+        return Realization(*(la.block_diag(*([m] * size)) for m in real))
+    if real.b.shape[1] != size or real.c.shape[0] != size:
+        raise InputError(
+            f"{name} must be SISO or square of size {size}, got "
+            f"{real.c.shape[0]}x{real.b.shape[1]}; match it to the signal it weights"
+        )
+    return real
+
+
+def augw(g: Any, w1: Any = None, w2: Any = None, w3: Any = None) -> control.StateSpace:
+    """Augmented plant for S/KS/T mixed sensitivity, in MATLAB's ``augw`` layout.
+
+    Parameters
+    ----------
+    g : control.StateSpace or control.TransferFunction
+        Plant G (ny outputs, nu inputs), continuous time.
+    w1, w2, w3 : control.StateSpace, control.TransferFunction, float or None, optional
+        Weights on S (on e = w − G u, ny×ny), on KS (on u, nu×nu) and on T
+        (on G u, ny×ny). A scalar or SISO weight is repeated on the diagonal.
+        None omits the channel (at least one must be given).
+
+    Returns
+    -------
+    control.StateSpace
+        P with inputs [w (ny); u (nu)] and outputs [z1; z2; z3; y (ny)],
+        y = e = w − G u; states ordered [G, W1, W2, W3]. With u = K y,
+        F_l(P, K) = [W1 S; W2 K S; W3 T] (thesis Eqn. 7.5).
+
+    Raises
+    ------
+    InputError
+        If no weight is given, or a weight's size does not match.
+
+    Notes
+    -----
+    Measurement and control are the last output and input, so
+    ``hinfsyn(P, nmeas=ny, ncon=nu)`` applies directly (thesis 7.2.3).
+
+    Examples
+    --------
+    >>> import control
+    >>> p = augw(control.tf([1.0], [1.0, 1.0]), w1=2.0, w2=0.1)
+    >>> p.ninputs, p.noutputs, p.nstates
+    (2, 3, 1)
+    """
+    if w1 is None and w2 is None and w3 is None:
+        raise InputError("augw needs at least one of w1, w2, w3; give the sensitivity weight w1")
+    ag, bg, cg, dg = matrices(g, "g")
+    ny, nu, ng = cg.shape[0], bg.shape[1], ag.shape[0]
+    blocks_a, rows_c, rows_d, cols_b = [ag], [], [], [np.hstack([np.zeros((ng, ny)), bg])]
+    # each channel's input is Cin [x_g] + Din [w; u]
+    for w, name, size, cin, din in (
+        (w1, "w1", ny, -cg, np.hstack([np.eye(ny), -dg])),
+        (w2, "w2", nu, np.zeros((nu, ng)), np.hstack([np.zeros((nu, ny)), np.eye(nu)])),
+        (w3, "w3", ny, cg, np.hstack([np.zeros((ny, ny)), dg])),
+    ):
+        if w is None:
+            continue
+        aw, bw, cw, dw = _weight(w, name, size)
+        blocks_a.append(aw)
+        cols_b.append((bw @ din, bw @ cin))
+        rows_c.append((cw, dw @ cin))
+        rows_d.append(dw @ din)
+    return _assemble(blocks_a, cols_b, rows_c, rows_d, (cg, dg, ny, nu))
+
+
+def _assemble(
+    blocks_a: list[Any], cols_b: list[Any], rows_c: list[Any], rows_d: list[Any], gparts: tuple[Any, ...]
+) -> control.StateSpace:
+    """Block matrices of the augmented plant from the per-channel pieces of :func:`augw`."""
+    cg, dg, ny, nu = gparts
+    a = la.block_diag(*blocks_a)
+    n, ng = a.shape[0], blocks_a[0].shape[0]
+    offsets = np.cumsum([0] + [blk.shape[0] for blk in blocks_a])
+    b = np.zeros((n, ny + nu))
+    b[:ng] = cols_b[0]
+    c_rows, d_rows = [], []
+    for i, ((bw_din, bw_cin), (cw, dw_cin), dw_din) in enumerate(zip(cols_b[1:], rows_c, rows_d)):
+        lo, hi = offsets[i + 1], offsets[i + 2]
+        b[lo:hi] = bw_din
+        a[lo:hi, :ng] = bw_cin
+        row = np.zeros((cw.shape[0], n))
+        row[:, lo:hi], row[:, :ng] = cw, dw_cin
+        c_rows.append(row)
+        d_rows.append(dw_din)
+    c_rows.append(np.hstack([-cg, np.zeros((ny, n - ng))]))
+    d_rows.append(np.hstack([np.eye(ny), -dg]))
+    return to_statespace(Realization(a, b, np.vstack(c_rows), np.vstack(d_rows)))
+
+
+def actuated_plant(structure: ModalModel, actuator: ModalModel) -> control.StateSpace:
+    """The plant the controller sees, P(s) = G_act(s) · s · H(s), velocity per volt.
+
+    Parameters
+    ----------
+    structure : ModalModel
+        H(s), the receptance (m/N) from the actuator point to the sensor.
+    actuator : ModalModel
+        G_act(s), the actuator force model in N/V (for example a problem's
+        ``actuator_model``).
+
+    Returns
+    -------
+    control.StateSpace
+        SISO, in m/s per V (velocity sensing, thesis 4.1 and Eqn. 7.2).
+
+    Raises
+    ------
+    InputError
+        If `structure` is not a receptance or `actuator` is not in N/V, or
+        s · H is improper (H has a nonzero direct term).
+
+    Examples
+    --------
+    >>> from vibopt.problems import load_problem
+    >>> cfg = load_problem("flexure", snr_db=None).configurations[0]
+    >>> actuated_plant(cfg.actuator_path, cfg.actuator_model).nstates
+    6
+    """
+    if structure.unit != "m/N" or actuator.unit != "N/V":
+        raise InputError(
+            f"structure must be in m/N and actuator in N/V, got {structure.unit!r} and "
+            f"{actuator.unit!r}; convert with ModalModel.with_unit or FRF.to_receptance"
+        )
+    a, b, c, d = matrices(structure.to_statespace(), "structure")
+    if np.any(d != 0.0):
+        raise InputError(
+            f"structure has a direct term {d[0, 0]:g} m/N, so s·H is improper; drop the residual "
+            "compliance or add a roll-off real pole"
+        )
+    velocity = control.ss(a, b, c @ a, c @ b)  # s·C(sI−A)⁻¹B = CA(sI−A)⁻¹B + CB
+    return control.series(actuator.to_statespace(), velocity)

@@ -1,0 +1,122 @@
+"""The ``vibopt synth`` sub-command (the lead wires :func:`register` into ``cli``).
+
+``vibopt synth (--problem NAME | --config FILE) --method hinf|h2 [--route riccati|lmi]
+[--order N] [--fs-hz F] [--json] [--out DIR]``. Exit status as ``cli``: 0 when the
+design is certified stable on the measured FRF, 3 when it is not, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+
+__all__ = ["register", "run_synth"]
+
+_EXIT_OK = 0
+_EXIT_NOT_OK = 3
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``synth`` sub-command to an ``argparse`` sub-parser collection.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        From ``parser.add_subparsers()``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``synth`` parser (its ``func`` default is :func:`run_synth`).
+
+    Examples
+    --------
+    >>> import argparse
+    >>> parser = argparse.ArgumentParser(prog="vibopt")
+    >>> _ = register(parser.add_subparsers(dest="command"))
+    >>> parser.parse_args(["synth", "--problem", "flexure", "--method", "h2"]).route
+    'riccati'
+    """
+    p = subparsers.add_parser("synth", help="H-infinity / H2 mixed-sensitivity design (thesis ch. 7)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--problem", help="a built-in problem name (vibopt problems)")
+    src.add_argument("--config", help="a problem folder/file written by vibopt problems export")
+    p.add_argument("--method", choices=("hinf", "h2"), required=True)
+    p.add_argument("--route", choices=("riccati", "lmi"), default="riccati")
+    p.add_argument("--order", type=int, default=None, help="reduce the controller to N states")
+    p.add_argument("--fs-hz", type=float, default=None, help="discretise (Tustin) at this rate in Hz")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, help="write controller.npz and synth.json to DIR")
+    p.set_defaults(func=run_synth)
+    return p
+
+
+def _summary(args: argparse.Namespace, report: Any) -> dict[str, Any]:
+    gamma = report.synthesis.gamma
+    return {
+        "method": args.method,
+        "route": args.route,
+        "gamma": gamma if math.isfinite(gamma) else None,
+        "order": report.order,
+        "stable": bool(report.stable),
+        "mode_reduction_pct": [round(float(v), 3) for v in report.mode_reduction_pct],
+        "max_sensitivity": float(report.max_sensitivity),
+        "seconds": round(float(report.seconds), 4),
+    }
+
+
+def _write(out: Path, summary: dict[str, Any], report: Any) -> None:
+    import numpy as np
+
+    out.mkdir(parents=True, exist_ok=True)
+    sys_ = report.controller.system
+    np.savez(out / "controller.npz", A=sys_.A, B=sys_.B, C=sys_.C, D=sys_.D, dt=float(sys_.dt or 0.0))
+    (out / "synth.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+
+
+def run_synth(args: argparse.Namespace) -> int:
+    """Run ``vibopt synth``; print the summary and return the exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As parsed by the parser :func:`register` adds.
+
+    Returns
+    -------
+    int
+        0 when the design is certified stable on the measured FRF, else 3.
+
+    Raises
+    ------
+    InputError
+        For an unknown problem, an unreadable config or invalid options.
+    """
+    from ..problems import load_problem, read_problem_file
+    from .design import design_controller
+
+    if args.order is not None and args.order < 1:
+        raise InputError(f"--order must be a positive integer, got {args.order}")
+    problem = load_problem(args.problem) if args.problem else read_problem_file(args.config)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        report = design_controller(
+            problem, method=args.method, route=args.route, order=args.order, sample_rate_hz=args.fs_hz
+        )
+    summary = _summary(args, report)
+    if args.out:
+        _write(Path(args.out), summary, report)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        for key, value in summary.items():
+            print(f"{key:<20} {value}")
+        for w in caught:
+            print(f"warning: {w.message}")
+    return _EXIT_OK if report.stable and report.synthesis.ok else _EXIT_NOT_OK

@@ -1,0 +1,160 @@
+"""The thesis's chapter-7 pipeline on a problem: weights, synthesis, reduction, discretisation, FRF check."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import frozen
+from ..controllers import StateSpaceController
+from ..errors import InputError
+from ..frf import mode_peaks
+from ..predict import Predictor
+from ..problems import Problem
+from ..stability import NyquistCertificate, nyquist_check
+from .augment import actuated_plant, augw
+from .reduce import balanced_truncation, discretize
+from .result import SynthesisResult
+from .synthesis import h2syn, hinfsyn
+from .weights import control_weight, sensitivity_weight
+
+__all__ = ["DesignReport", "design_controller", "THESIS_IMPROVEMENT_FACTOR"]
+
+#: Table 7-1's improvement factors.
+THESIS_IMPROVEMENT_FACTOR = {"hinf": 0.05, "h2": 0.01}
+
+
+@dataclass(frozen=True, slots=True)
+class DesignReport:
+    """A mixed-sensitivity design checked on the problem's measured FRFs.
+
+    Parameters
+    ----------
+    synthesis : SynthesisResult
+        The full-order synthesis (its `gamma` is re-computed).
+    controller : StateSpaceController
+        The controller after the optional reduction and discretisation.
+    order : int
+        States of `controller`.
+    sample_rate_hz : float or None
+        Its sample rate; None when continuous.
+    certificate : NyquistCertificate
+        Nyquist verdict of the predicted loop on the measured FRF (thesis 4.6).
+    mode_reduction_pct : ndarray of float, shape (n_modes,)
+        Per-mode peak reduction of the predicted closed loop, in % (Table 7-2).
+    max_sensitivity : float
+        max |S| on the measurement grid.
+    seconds : float
+        Wall time of the whole design, in s.
+    """
+
+    synthesis: SynthesisResult
+    controller: StateSpaceController
+    order: int
+    sample_rate_hz: float | None
+    certificate: NyquistCertificate
+    mode_reduction_pct: NDArray[np.float64]
+    max_sensitivity: float
+    seconds: float
+
+    @property
+    def stable(self) -> bool:
+        """True when the closed loop is certified stable on the measured FRF."""
+        return self.certificate.stable
+
+
+def design_controller(
+    problem: Problem,
+    *,
+    method: Literal["hinf", "h2"],
+    route: Literal["riccati", "lmi"] = "riccati",
+    order: int | None = None,
+    sample_rate_hz: float | None = None,
+    improvement_factor: float | None = None,
+    band_hz: tuple[float, float] = (20.0, 120.0),
+) -> DesignReport:
+    """Synthesise, reduce, discretise and check an H∞ or H2 controller for a problem (thesis 7.3).
+
+    Parameters
+    ----------
+    problem : Problem
+        Its first configuration's structure model (G_d = H) and actuator
+        model build the plant; its measured FRFs check the result.
+    method : {"hinf", "h2"}
+        Synthesis problem.
+    route : {"riccati", "lmi"}, optional
+        Numerical route.
+    order : int, optional
+        Reduce to this many states by balanced truncation (thesis: 4).
+    sample_rate_hz : float, optional
+        Tustin-discretise at this rate, pre-warped at the first mode (thesis: 4000).
+    improvement_factor : float, optional
+        W2's factor (:mod:`vibopt.robust.weights`); default Table 7-1's.
+    band_hz : (float, float), optional
+        High- and low-pass corners of W1's band-pass, in Hz (Table 7-1: 20, 120).
+
+    Returns
+    -------
+    DesignReport
+
+    Raises
+    ------
+    InputError
+        If `method` is unknown, the problem has no models, or an option is invalid.
+
+    Examples
+    --------
+    >>> from vibopt.problems import load_problem
+    >>> rep = design_controller(load_problem("flexure"), method="h2")
+    >>> rep.stable, bool(rep.mode_reduction_pct.min() > 50.0)
+    (True, True)
+    """
+    start = time.perf_counter()
+    if method not in THESIS_IMPROVEMENT_FACTOR:
+        raise InputError(f"method must be 'hinf' or 'h2', got {method!r}")
+    cfg = problem.configurations[0]
+    if cfg.actuator_model is None or cfg.actuator_path is None:
+        raise InputError(f"problem {problem.name!r} has no structure/actuator models; fit one first")
+    plant = actuated_plant(cfg.actuator_path, cfg.actuator_model)
+    factor = THESIS_IMPROVEMENT_FACTOR[method] if improvement_factor is None else improvement_factor
+    w1 = sensitivity_weight(cfg.actuator_path, norm="inf" if method == "hinf" else "2",
+                            hp_hz=band_hz[0], lp_hz=band_hz[1])
+    p_aug = augw(plant, w1, control_weight(factor, plant))
+    synth = (hinfsyn if method == "hinf" else h2syn)(p_aug, 1, 1, route=route)
+    k = synth.controller
+    if order is not None:
+        k = balanced_truncation(k, order).system
+    if sample_rate_hz is not None:
+        k = discretize(k, sample_rate_hz, prewarp_hz=float(cfg.actuator_path.fn_hz[0]))
+    controller = StateSpaceController(k)
+    cert, reduction, max_sens = _check_on_frf(problem, controller)
+    return DesignReport(synth, controller, k.nstates, sample_rate_hz, cert, reduction, max_sens,
+                        time.perf_counter() - start)
+
+
+def _check_on_frf(
+    problem: Problem, controller: StateSpaceController
+) -> tuple[NyquistCertificate, NDArray[np.float64], float]:
+    """Predict the closed loop from the measured FRFs (thesis 4.6) and certify it by Nyquist."""
+    cfg = problem.configurations[0]
+    predictor = Predictor.from_measurements(cfg.open_loop, cfg.closed_loop_initial, problem.initial_controller)
+    resp = predictor.predict(controller)
+    n_unstable = int(np.count_nonzero(np.abs(np.linalg.eigvals(controller.system.A)) >= 1.0)
+                     if controller.system.dt else np.count_nonzero(np.linalg.eigvals(controller.system.A).real >= 0))
+    plant = predictor.plant
+
+    def loop_fn(freq_hz: NDArray[np.float64]) -> NDArray[np.complex128]:
+        # the measured plant interpolated between lines, times the exact controller
+        p_re = np.interp(freq_hz, resp.freq_hz, plant.real)
+        p_im = np.interp(freq_hz, resp.freq_hz, plant.imag)
+        return (p_re + 1j * p_im) * controller.evaluate(freq_hz)
+
+    cert = nyquist_check(resp.freq_hz, resp.loop, n_open_loop_unstable=n_unstable, loop_fn=loop_fn)
+    modes_hz = cfg.model.fn_hz if cfg.model is not None else cfg.actuator_path.fn_hz
+    _, before = mode_peaks(cfg.open_loop, modes_hz)
+    _, after = mode_peaks(resp.g_cl, modes_hz)
+    return cert, frozen(100.0 * (1.0 - after / before)), float(np.max(np.abs(resp.sens)))
