@@ -1,0 +1,87 @@
+"""Tests of the ``vibopt fit`` command (vibopt.fit.command)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vibopt.errors import InputError
+from vibopt.fit.command import register
+from vibopt.io import read_csv, write_csv
+from vibopt.modal import ModalModel
+
+TRUE = ModalModel(
+    fn_hz=[42.0, 95.0, 160.0],
+    zeta=[0.03, 0.012, 0.008],
+    alpha=[-600.0, -4000.0, -9000.0],
+    beta=[-0.8, 1.5, 3.0],
+    direct=[2e-3],
+    unit="m/s^2/N",
+)
+FREQ_HZ = np.arange(10.0, 200.0, 0.125)
+
+
+def _run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="vibopt")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+@pytest.fixture
+def frf_file(tmp_path: Path) -> Path:
+    path = tmp_path / "box.csv"
+    write_csv(TRUE.evaluate(FREQ_HZ), path)
+    return path
+
+
+def test_fit_json_prints_one_object_with_the_modes(frf_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert _run(["fit", str(frf_file), "--modes", "3", "--global", "--json"]) == 0
+    out = capsys.readouterr().out
+    obj = json.loads(out)  # exactly one JSON document
+    assert {"modes", "rms_error", "max_error", "seconds"} <= set(obj)
+    fn = [m["fn_hz"] for m in obj["modes"]]
+    np.testing.assert_allclose(fn, TRUE.fn_hz, rtol=1e-6)
+    np.testing.assert_allclose([m["zeta"] for m in obj["modes"]], TRUE.zeta, rtol=1e-4)
+    assert obj["rms_error"] < 1e-9 and obj["max_error"] >= obj["rms_error"]
+
+
+def test_fit_out_writes_toml_and_csv_and_plot(frf_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out_dir, png = tmp_path / "out", tmp_path / "fit.png"
+    argv = ["fit", str(frf_file), "--peaks-hz", "42,95,160", "--band-hz", "20", "190",
+            "--remainder-order", "2", "--out", str(out_dir), "--plot", str(png)]  # fmt: skip
+    assert _run(argv) == 0
+    assert "status      optimal" in capsys.readouterr().out
+    with open(out_dir / "model.toml", "rb") as fh:
+        table = tomllib.load(fh)
+    model = ModalModel.from_dict(table["model"])
+    fitted = read_csv(out_dir / "fitted.csv")
+    assert fitted.freq_hz[0] == pytest.approx(20.0) and fitted.freq_hz[-1] == pytest.approx(190.0)
+    np.testing.assert_allclose(model.evaluate(fitted.freq_hz).resp, fitted.resp, rtol=1e-12)
+    np.testing.assert_allclose(model.fn_hz[:3], TRUE.fn_hz, rtol=1e-2)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--peaks-hz", "42,abc"], "comma-separated numbers"),
+        (["--peaks-hz", "42,500"], "500 Hz lies outside the fit band"),
+        (["--modes", "3", "--band-hz", "1", "100"], "reaches outside the measured"),
+    ],
+    ids=["not-a-number", "peak-outside", "band-outside"],
+)
+def test_fit_bad_input_raises(frf_file: Path, extra: list[str], match: str) -> None:
+    with pytest.raises(InputError, match=match):
+        _run(["fit", str(frf_file), *extra])
+
+
+def test_fit_needs_modes_or_peaks(frf_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        _run(["fit", str(frf_file)])
+    assert "one of the arguments --modes --peaks-hz is required" in capsys.readouterr().err

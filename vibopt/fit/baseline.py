@@ -1,0 +1,248 @@
+"""A baseline fitter: least-squares complex frequency (LSCF) with a stabilisation diagram.
+
+The thesis compared its method with MATLAB's ``modalfit``; vibopt compares
+with the standard LSCF estimator (Guillaume et al. 2003, the single-input
+single-output case of poly-reference LSCF / PolyMAX): a common-denominator
+model in the z-domain basis z = exp(−jωΔt) fitted by linear LS for model
+orders 2 … 2·max_modes, the poles of each order drawn in a stabilisation
+diagram, the poles stable across orders kept, and the residues then solved
+by least squares with the poles fixed (LSFD, :func:`vibopt.fit.ls.residue_ls`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import frozen
+from ..errors import InputError
+from ..frf import FRF
+from ..modal import ModalModel
+from ..status import Status
+from .ls import residue_ls
+from .remainder import poles_to_modal
+
+__all__ = ["StabilisationDiagram", "BaselineFit", "lscf_poles", "stabilisation_diagram", "fit_lscf"]
+
+
+@dataclass(frozen=True, slots=True)
+class StabilisationDiagram:
+    """Poles per model order and their stability flags.
+
+    Attributes
+    ----------
+    orders : tuple of int
+        Denominator orders n (even, increasing).
+    fn_hz : tuple of ndarray
+        Physical poles' natural frequencies in Hz at each order (inside the
+        band, 0 < ζ < `max_zeta`).
+    zeta : tuple of ndarray
+        Their damping ratios.
+    stable : tuple of ndarray of bool
+        True where a pole of the previous order lies within the frequency
+        and damping tolerances (a "stable" pole in the diagram).
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0])
+    >>> stabilisation_diagram(m.evaluate(np.linspace(20.0, 80.0, 601)), 4).orders
+    (2, 4)
+    """
+
+    orders: tuple[int, ...]
+    fn_hz: tuple[NDArray[np.float64], ...]
+    zeta: tuple[NDArray[np.float64], ...]
+    stable: tuple[NDArray[np.bool_], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class BaselineFit:
+    """The LSCF baseline's model and its diagram.
+
+    Attributes
+    ----------
+    model : ModalModel
+        The stable physical poles with LSFD residues and a direct term, in
+        the FRF's unit, modes in increasing frequency.
+    diagram : StabilisationDiagram
+        Poles of every order tried.
+    rms_error : float
+        RMS of |G_m − G| over the band, in the FRF's unit.
+    seconds : float
+        Wall time.
+    status : Status
+        OPTIMAL, or FAILED when no stable pole was found.
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0])
+    >>> fit = fit_lscf(m.evaluate(np.linspace(20.0, 80.0, 601)), n_modes=1)
+    >>> fit.status.value, fit.model.n_modes
+    ('optimal', 1)
+    """
+
+    model: ModalModel
+    diagram: StabilisationDiagram
+    rms_error: float
+    seconds: float
+    status: Status
+
+
+def lscf_poles(frf: FRF, order: int) -> NDArray[np.complex128]:
+    """Poles of the LSCF common-denominator model of one order.
+
+    Parameters
+    ----------
+    frf : FRF
+        Single-channel FRF on the band to fit.
+    order : int
+        Denominator order n ≥ 1.
+
+    Returns
+    -------
+    ndarray of complex, shape (n,)
+        Poles λ = ln(z)/Δt in rad/s (all roots, physical or not).
+
+    Raises
+    ------
+    InputError
+        If there are fewer lines than 2 n + 2 unknowns need.
+
+    Notes
+    -----
+    With Δt = 1/(2 f_max), X_k = [z_k^0 … z_k^n], the LS problem
+    min Σ |X_k b − H_k X_k a|² is reduced to the denominator by eliminating b
+    (M = T − Sᵀ R⁻¹ S with R = Re XᴴX, S = −Re Xᴴ(H X), T = Re (HX)ᴴ(HX)),
+    and solved with a_n = 1 (Guillaume et al. 2003).
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0])
+    >>> h = m.evaluate(np.linspace(20.0, 80.0, 601))
+    >>> lam = lscf_poles(h, 2)
+    >>> round(float(np.abs(lam[0]) / (2 * np.pi)), 1)
+    50.0
+    """
+    if 2 * frf.n_freq < 2 * order + 2:
+        raise InputError(f"{frf.n_freq} lines are too few for an LSCF model of order {order}")
+    dt = 1.0 / (2.0 * frf.freq_hz[-1])
+    x = np.exp(-1j * np.outer(frf.omega * dt, np.arange(order + 1)))
+    hx = frf.resp[:, None] * x / np.max(np.abs(frf.resp))
+    r, s, t = (x.conj().T @ x).real, -(x.conj().T @ hx).real, (hx.conj().T @ hx).real
+    m = t - s.T @ np.linalg.solve(r, s)
+    a = np.append(np.linalg.solve(m[:order, :order], -m[:order, order]), 1.0)
+    # Denominator Σ a_i z^i with z = exp(−jωΔt); its roots z_r give λ = −ln(z_r)/Δt.
+    return -np.log(np.roots(a[::-1]).astype(np.complex128)) / dt
+
+
+def _physical(lam: NDArray[np.complex128], band: tuple[float, float], max_zeta: float) -> tuple[NDArray, NDArray]:
+    fn, zeta, _ = poles_to_modal(lam[(lam.imag > 0) & (lam.real < 0)])
+    keep = (fn >= band[0]) & (fn <= band[1]) & (zeta > 0) & (zeta < max_zeta)
+    order = np.argsort(fn[keep])
+    return fn[keep][order], zeta[keep][order]
+
+
+def stabilisation_diagram(
+    frf: FRF, max_order: int, *, f_tol: float = 0.01, zeta_tol: float = 0.05, max_zeta: float = 0.2
+) -> StabilisationDiagram:
+    """Run LSCF for orders 2, 4, …, `max_order` and flag the stable poles.
+
+    Parameters
+    ----------
+    frf : FRF
+        Single-channel FRF on the band to fit.
+    max_order : int
+        Highest denominator order (≥ 2).
+    f_tol, zeta_tol : float, optional
+        A pole is stable when a pole of the previous order has a frequency
+        within `f_tol` (default 1 %) and a damping within `zeta_tol`
+        (default 5 %), relative.
+    max_zeta : float, optional
+        Poles damped more than this are not physical modes. Default 0.2.
+
+    Returns
+    -------
+    StabilisationDiagram
+        Physical poles and flags per order.
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0])
+    >>> d = stabilisation_diagram(m.evaluate(np.linspace(20.0, 80.0, 601)), 6)
+    >>> bool(d.stable[-1].any())
+    True
+    """
+    band = (float(frf.freq_hz[0]), float(frf.freq_hz[-1]))
+    orders = tuple(range(2, max(int(max_order), 2) + 1, 2))
+    fns, zetas, flags = [], [], []
+    prev_fn, prev_zeta = np.empty(0), np.empty(0)
+    for n in orders:
+        fn, zeta = _physical(lscf_poles(frf, n), band, max_zeta)
+        if prev_fn.size:
+            df = np.abs(fn[:, None] - prev_fn[None, :]) / fn[:, None]
+            dz = np.abs(zeta[:, None] - prev_zeta[None, :]) / zeta[:, None]
+            ok = ((df < f_tol) & (dz < zeta_tol)).any(axis=1)
+        else:
+            ok = np.zeros(fn.size, dtype=bool)
+        fns.append(frozen(fn))
+        zetas.append(frozen(zeta))
+        flags.append(frozen(ok))
+        prev_fn, prev_zeta = fn, zeta
+    return StabilisationDiagram(orders, tuple(fns), tuple(zetas), tuple(flags))
+
+
+def fit_lscf(
+    frf: FRF, *, n_modes: int, band_hz: tuple[float, float] | None = None, max_order: int | None = None
+) -> BaselineFit:
+    """Fit a modal model with LSCF: stable poles of the diagram, residues by LSFD.
+
+    Parameters
+    ----------
+    frf : FRF
+        Single-channel FRF, any unit; the model is in the same unit.
+    n_modes : int
+        Modes to keep: those stable at the highest order, strongest first
+        (by their LSFD residue's peak response).
+    band_hz : (float, float), optional
+        Fit band in Hz. Default the whole FRF.
+    max_order : int, optional
+        Highest LSCF order. Default 4·n_modes + 8.
+
+    Returns
+    -------
+    BaselineFit
+        Model, diagram, RMS error, time, status.
+
+    Raises
+    ------
+    InputError
+        If the FRF is not single-channel or `n_modes` < 1.
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0, 70.0], zeta=[0.02, 0.01], alpha=[1e3, 2e3], beta=[0.0, 0.0])
+    >>> fit = fit_lscf(m.evaluate(np.linspace(20.0, 100.0, 801)), n_modes=2)
+    >>> [round(float(f), 4) for f in fit.model.fn_hz]
+    [50.0, 70.0]
+    """
+    start = time.perf_counter()
+    if frf.resp.ndim != 1 or isinstance(n_modes, bool) or int(n_modes) < 1:
+        raise InputError("fit_lscf needs a single-channel FRF and n_modes >= 1")
+    data = frf if band_hz is None else frf.band(*band_hz)
+    diagram = stabilisation_diagram(data, max_order or 4 * int(n_modes) + 8)
+    fn, zeta = diagram.fn_hz[-1][diagram.stable[-1]], diagram.zeta[-1][diagram.stable[-1]]
+    if fn.size == 0:
+        empty = ModalModel(unit=data.unit)
+        rms = float(np.sqrt(np.mean(np.abs(data.resp) ** 2)))
+        return BaselineFit(empty, diagram, rms, time.perf_counter() - start, Status.FAILED)
+    res = residue_ls(data.freq_hz, data.resp, fn_hz=fn, zeta=zeta, powers=(0,), solver="lstsq")
+    peak = np.abs(res.alpha + 1j * 2 * np.pi * fn * res.beta) / (2 * zeta * (2 * np.pi * fn) ** 2)
+    keep = np.sort(np.argsort(peak)[::-1][: int(n_modes)])
+    res = residue_ls(data.freq_hz, data.resp, fn_hz=fn[keep], zeta=zeta[keep], powers=(0,), solver="lstsq")
+    model = ModalModel(fn_hz=fn[keep], zeta=zeta[keep], alpha=res.alpha, beta=res.beta,
+                       direct=res.power_coef, unit=data.unit)  # fmt: skip
+    rms = float(np.sqrt(np.mean(np.abs(data.resp - model.evaluate(data.freq_hz).resp) ** 2)))
+    return BaselineFit(model, diagram, rms, time.perf_counter() - start, Status.OPTIMAL)

@@ -1,0 +1,267 @@
+"""The ``vibopt fit`` command: fit a modal model to an FRF file (thesis chapter 5).
+
+:func:`register` adds the sub-command to the ``vibopt`` parser; the lead
+wires it into :mod:`vibopt.cli`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..frf import FRF
+from .pipeline import FitResult, fit_modal
+
+__all__ = ["register", "run_fit", "fit_figure", "result_summary"]
+
+EXIT_OK = 0
+EXIT_NOT_OK = 3
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``fit`` sub-command to a ``vibopt`` sub-parser collection.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The object ``ArgumentParser.add_subparsers()`` returned.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``fit`` parser; its default ``func`` is :func:`run_fit`.
+
+    Examples
+    --------
+    >>> parser = argparse.ArgumentParser(prog="vibopt")
+    >>> _ = register(parser.add_subparsers(dest="command"))
+    >>> args = parser.parse_args(["fit", "box.csv", "--modes", "3", "--band-hz", "10", "350"])
+    >>> args.modes, args.band_hz
+    (3, [10.0, 350.0])
+    """
+    p = subparsers.add_parser("fit", help="fit a modal model to an FRF file (thesis ch. 5)")
+    p.add_argument("path", help="FRF file: CSV, NPZ or UFF58")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--modes", type=int, metavar="N", help="fit the N strongest peaks")
+    which.add_argument("--peaks-hz", metavar="F1,F2,...", help="comma-separated peak frequencies in Hz")
+    p.add_argument("--band-hz", nargs=2, type=float, metavar=("LO", "HI"), help="fit band in Hz")
+    p.add_argument("--remainder-order", type=int, default=0, metavar="M",
+                   help="poles of the remainder dynamics (Eqn. 5.14; default 0: a direct term only)")
+    p.add_argument("--global", dest="global_opt", action="store_true",
+                   help="optimise all pole locations afterwards (Eqn. 5.20)")
+    p.add_argument("--relative", action="store_true",
+                   help="weight lines by 1/|H| (relative error; for responses spanning decades)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--unit", help="unit to assume when the file does not record one (e.g. m/s^2/N)")
+    p.add_argument("--index", type=int, metavar="I", help="which FRF of a file holding several (UFF58)")
+    p.add_argument("--out", metavar="DIR", help="write model.toml and fitted.csv into DIR")
+    p.add_argument("--plot", metavar="FILE.png", help="draw measured vs fitted and the error")
+    p.set_defaults(func=run_fit)
+    return p
+
+
+def _peaks(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError as exc:
+        raise InputError(f"--peaks-hz must be comma-separated numbers in Hz, got {text!r}") from exc
+    if not values:
+        raise InputError("--peaks-hz is empty; give e.g. --peaks-hz 38.6,73.0")
+    return values
+
+
+def result_summary(result: FitResult) -> dict[str, Any]:
+    """Return the JSON-ready summary the command prints.
+
+    Parameters
+    ----------
+    result : FitResult
+        A fit.
+
+    Returns
+    -------
+    dict
+        ``modes`` (selected modes: ``fn_hz`` (also as ``freq_hz``), ``zeta``,
+        ``alpha``, ``beta``), ``remainder_modes``, ``rms_error``,
+        ``max_error`` (complex error, FRF unit), ``seconds``, ``unit``,
+        ``band_hz``, ``status`` and per-stage errors.
+
+    Examples
+    --------
+    >>> from vibopt.modal import ModalModel
+    >>> m = ModalModel(fn_hz=[40.0], zeta=[0.02], alpha=[-500.0], beta=[0.1], unit="m/N")
+    >>> summary = result_summary(fit_modal(m.evaluate(np.linspace(20.0, 60.0, 401)), n_modes=1))
+    >>> round(summary["modes"][0]["fn_hz"], 3), summary["status"]
+    (40.0, 'optimal')
+    """
+    m = result.model
+
+    def modes(idx: range) -> list[dict[str, float]]:
+        return [{"fn_hz": float(m.fn_hz[i]), "freq_hz": float(m.fn_hz[i]), "zeta": float(m.zeta[i]),
+                 "alpha": float(m.alpha[i]), "beta": float(m.beta[i])} for i in idx]  # fmt: skip
+
+    return {
+        "modes": modes(range(result.n_selected)),
+        "remainder_modes": modes(range(result.n_selected, m.n_modes)),
+        "real_pole_hz": m.real_pole_hz.tolist(),
+        "direct": m.direct.tolist(),
+        "rms_error": result.final.rms_error,
+        "max_error": result.final.max_error,
+        "seconds": result.seconds,
+        "unit": m.unit,
+        "band_hz": list(result.band_hz),
+        "status": result.status.value,
+        "stages": [{"stage": s.stage, "rms_error": s.rms_error, "max_error": s.max_error,
+                    "rms_phase_deg": s.rms_phase_deg} for s in result.stages],  # fmt: skip
+    }
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, float) and not math.isfinite(value):
+        raise InputError(f"cannot write the non-finite value {value!r} to TOML")
+    return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+def _toml_text(tables: dict[str, dict[str, Any]]) -> str:
+    lines = []
+    for name, table in tables.items():
+        lines.append(f"[{name}]")
+        lines += [f"{key} = {_toml_value(val)}" for key, val in table.items()]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _write_out(result: FitResult, out_dir: Path) -> None:
+    from ..io import write_csv
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fit_table = {"band_hz": list(result.band_hz), "n_selected": result.n_selected,
+                 "rms_error": result.final.rms_error, "max_error": result.final.max_error,
+                 "status": result.status.value}  # fmt: skip
+    text = _toml_text({"model": result.model.to_dict(), "fit": fit_table})
+    (out_dir / "model.toml").write_text(text, encoding="utf-8")
+    write_csv(result.fitted, out_dir / "fitted.csv", comments=["vibopt fit: fitted modal model"])
+
+
+def fit_figure(measured: FRF, result: FitResult) -> Any:
+    """Draw measured vs fitted magnitude and phase, and the error magnitude (Figure 5-8 style).
+
+    Parameters
+    ----------
+    measured : FRF
+        The measured FRF (drawn on the fit band).
+    result : FitResult
+        The fit.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three axes sharing the frequency axis in Hz.
+
+    Examples
+    --------
+    >>> from vibopt.modal import ModalModel
+    >>> m = ModalModel(fn_hz=[40.0], zeta=[0.02], alpha=[-500.0], beta=[0.1], unit="m/N")
+    >>> data = m.evaluate(np.linspace(20.0, 60.0, 401))
+    >>> len(fit_figure(data, fit_modal(data, n_modes=1)).axes)
+    3
+    """
+    from matplotlib.figure import Figure
+
+    data = measured.band(*result.band_hz)
+    fit = result.fitted
+    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    ax_mag, ax_ph, ax_err = fig.subplots(3, 1, sharex=True)
+    ax_mag.semilogy(data.freq_hz, data.mag, label="measured")
+    ax_mag.semilogy(fit.freq_hz, fit.mag, "--", label="fitted")
+    ax_mag.set_ylabel(f"|G| [{data.unit}]")
+    ax_mag.legend()
+    ax_ph.plot(data.freq_hz, data.phase_deg)
+    ax_ph.plot(fit.freq_hz, fit.phase_deg, "--")
+    ax_ph.set_ylabel("phase [deg]")
+    ax_err.semilogy(data.freq_hz, np.abs(data.resp - fit.resp))
+    ax_err.set_ylabel(f"|error| [{data.unit}]")
+    ax_err.set_xlabel("frequency [Hz]")
+    fig.suptitle(f"modal fit: {result.n_selected} modes, RMS error {result.final.rms_error:.3g}")
+    return fig
+
+
+def _print_table(result: FitResult) -> None:
+    print(f"band        {result.band_hz[0]:g} – {result.band_hz[1]:g} Hz ({result.model.unit})")
+    print(f"{'mode':>4} {'fn [Hz]':>10} {'wn [rad/s]':>11} {'zeta':>8} {'alpha':>13} {'beta':>10}")
+    m = result.model
+    for i in range(m.n_modes):
+        tag = "" if i < result.n_selected else "  (remainder)"
+        print(f"{i + 1:>4} {m.fn_hz[i]:>10.3f} {m.omega_rad_s[i]:>11.2f} {m.zeta[i]:>8.4f} "
+              f"{m.alpha[i]:>13.5g} {m.beta[i]:>10.4g}{tag}")  # fmt: skip
+    for s in result.stages:
+        print(f"{s.stage:<10}  RMS error {s.rms_error:.4g}, max {s.max_error:.4g}, "
+              f"RMS phase {s.rms_phase_deg:.3g} deg")  # fmt: skip
+    print(f"status      {result.status.value} in {result.seconds:.2f} s")
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    """Run ``vibopt fit`` for parsed arguments; return the exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`register` defines them.
+
+    Returns
+    -------
+    int
+        0 when the fit's status is ok, 3 otherwise.
+
+    Raises
+    ------
+    InputError
+        For a bad file, option or fit input (the CLI prints it, exit 2).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, contextlib, io
+    >>> from vibopt.io import write_csv
+    >>> from vibopt.modal import ModalModel
+    >>> m = ModalModel(fn_hz=[40.0], zeta=[0.02], alpha=[-500.0], beta=[0.1], unit="m/N")
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = pathlib.Path(tmp) / "h.csv"
+    ...     write_csv(m.evaluate(np.linspace(20.0, 60.0, 401)), path)
+    ...     parser = argparse.ArgumentParser(prog="vibopt")
+    ...     _ = register(parser.add_subparsers(dest="command"))
+    ...     args = parser.parse_args(["fit", str(path), "--modes", "1", "--json"])
+    ...     with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...         code = run_fit(args)
+    >>> code, round(json.loads(out.getvalue())["modes"][0]["fn_hz"], 3)
+    (0, 40.0)
+    """
+    from ..io import read_frf
+
+    frf = read_frf(args.path, unit=args.unit, drop_dc=True, index=getattr(args, "index", None))
+    if frf.resp.ndim != 1:
+        raise InputError(f"{args.path} holds {frf.resp.shape[:-1]} channels; vibopt fit needs one")
+    result = fit_modal(frf, n_modes=args.modes, peaks_hz=_peaks(args.peaks_hz),
+                       band_hz=None if args.band_hz is None else tuple(args.band_hz),
+                       remainder_order=args.remainder_order, global_opt=args.global_opt,
+                       weights="relative" if getattr(args, "relative", False) else None)  # fmt: skip
+    if args.out:
+        _write_out(result, Path(args.out))
+    if args.plot:
+        fit_figure(frf, result).savefig(args.plot, dpi=120)
+    if args.json:
+        print(json.dumps(result_summary(result), allow_nan=False))
+    else:
+        _print_table(result)
+    return EXIT_OK if result.ok else EXIT_NOT_OK

@@ -1,0 +1,325 @@
+"""The modal curve-fitting pipeline of thesis chapter 5: :func:`fit_modal` and its result."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError
+from ..frf import FRF
+from ..modal import ModalModel
+from ..status import Status
+from .bands import BandSelection, select_bands
+from .global_opt import optimise_poles
+from .ls import Solver, pole_ls, residue_ls
+from .peaks import PeakSelection, select_peaks
+from .remainder import fit_remainder
+
+__all__ = ["FitResult", "StageError", "fit_modal", "stage_error"]
+
+#: Residual terms a/s² + b/s + c + d·s of each mode's residue LS (Eqn. 5.10).
+_LOCAL_POWERS = (-2, -1, 0, 1)
+
+
+@dataclass(frozen=True, slots=True)
+class StageError:
+    """Error between measured and modelled FRF after one pipeline stage (as in Tables 5-1, 5-3).
+
+    Attributes
+    ----------
+    stage : str
+        ``"initial"`` (5.3.1–5.3.2), ``"remainder"`` (5.3.3), ``"global"``
+        (5.3.4) or ``"optimised"`` (5.3.5).
+    rms_error, max_error : float
+        RMS and maximum of |G_m − G| over the fit band, in the FRF's unit.
+    rms_mag_error, max_mag_error : float
+        RMS and maximum of ||G_m| − |G||, in the FRF's unit.
+    rms_phase_deg, max_phase_deg : float
+        RMS and maximum of the wrapped phase difference, in degrees.
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0])
+    >>> err = stage_error("global", m.evaluate([40.0, 50.0]), m.scaled(1.1))
+    >>> err.stage, round(err.max_phase_deg, 9)
+    ('global', 0.0)
+    """
+
+    stage: str
+    rms_error: float
+    max_error: float
+    rms_mag_error: float
+    max_mag_error: float
+    rms_phase_deg: float
+    max_phase_deg: float
+
+
+def stage_error(stage: str, measured: FRF, model: ModalModel) -> StageError:
+    """Compare `model` with `measured` on its lines.
+
+    Parameters
+    ----------
+    stage : str
+        Name to record.
+    measured : FRF
+        Single-channel FRF in ``model.unit``.
+    model : ModalModel
+        The model to evaluate.
+
+    Returns
+    -------
+    StageError
+        Complex, magnitude and phase errors.
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0])
+    >>> stage_error("initial", m.evaluate([40.0, 50.0]), m).rms_error
+    0.0
+    """
+    g_m, g = measured.resp, model.evaluate(measured.freq_hz).resp
+    err = np.abs(g_m - g)
+    mag = np.abs(np.abs(g_m) - np.abs(g))
+    phase = np.degrees(np.abs(np.angle(g_m * np.conj(g))))
+    return StageError(stage, _rms(err), float(err.max()), _rms(mag), float(mag.max()),
+                      _rms(phase), float(phase.max()))  # fmt: skip
+
+
+def _rms(values: NDArray[np.float64]) -> float:
+    return float(np.sqrt(np.mean(values**2)))
+
+
+@dataclass(frozen=True, slots=True)
+class FitResult:
+    """The fitted modal model and the pipeline's diagnostics.
+
+    Attributes
+    ----------
+    model : ModalModel
+        Selected modes first (in increasing peak order), then the
+        remainder's modes and real poles, and the direct term δ₀, in the
+        FRF's unit.
+    n_selected : int
+        Number of selected modes (the first `n_selected` modes of `model`).
+    peaks : PeakSelection
+        The peaks fitted.
+    bands : BandSelection
+        The band of each selected mode's pole LS.
+    stages : tuple of StageError
+        Error after each stage run, in order.
+    fitted : FRF
+        ``model`` evaluated on the fit band's lines.
+    band_hz : (float, float)
+        The fit band in Hz.
+    seconds : float
+        Wall time of the fit.
+    status : Status
+        OPTIMAL, or SUBOPTIMAL when the pole optimisation stopped at its
+        evaluation limit.
+
+    Examples
+    --------
+    >>> m = ModalModel(fn_hz=[40.0], zeta=[0.02], alpha=[-500.0], beta=[0.1], unit="m/N")
+    >>> fit = fit_modal(m.evaluate(np.linspace(20.0, 60.0, 401)), n_modes=1)
+    >>> fit.n_selected, [st.stage for st in fit.stages], fit.ok
+    (1, ['initial', 'global'], True)
+    """
+
+    model: ModalModel
+    n_selected: int
+    peaks: PeakSelection
+    bands: BandSelection
+    stages: tuple[StageError, ...]
+    fitted: FRF
+    band_hz: tuple[float, float]
+    seconds: float
+    status: Status
+
+    @property
+    def ok(self) -> bool:
+        """True when the status is OPTIMAL or SUBOPTIMAL."""
+        return self.status.ok
+
+    @property
+    def final(self) -> StageError:
+        """Error of the last stage run."""
+        return self.stages[-1]
+
+
+def _fit_band(
+    frf: FRF, band_hz: tuple[float, float] | None, weights: ArrayLike | str | None
+) -> tuple[FRF, NDArray[np.float64] | None]:
+    """The FRF and the line weights restricted to the fit band."""
+    if not isinstance(frf, FRF) or frf.resp.ndim != 1:
+        raise InputError("fit_modal needs a single-channel FRF (an FRF with 1-D resp)")
+    if isinstance(weights, str):
+        if weights != "relative":
+            raise InputError(f"weights must be an array, None or 'relative', got {weights!r}")
+        mag = frf.mag
+        weights = 1.0 / np.maximum(mag, 1e-6 * float(mag.max()) or 1.0)
+    w = None if weights is None else np.asarray(weights, dtype=np.float64)
+    if w is not None and (w.shape != frf.freq_hz.shape or not np.all(np.isfinite(w) & (w >= 0))):
+        raise InputError(
+            f"weights must hold {frf.n_freq} finite values >= 0, one per line of the FRF; got shape {w.shape}"
+        )
+    if band_hz is None:
+        return frf, w
+    lo, hi = (float(v) for v in band_hz)
+    if lo < frf.freq_hz[0] * (1 - 1e-12) or hi > frf.freq_hz[-1] * (1 + 1e-12):
+        raise InputError(
+            f"band_hz ({lo:g}, {hi:g}) Hz reaches outside the measured "
+            f"{frf.freq_hz[0]:g}–{frf.freq_hz[-1]:g} Hz; choose a band inside the data"
+        )
+    keep = (frf.freq_hz >= lo) & (frf.freq_hz <= hi)
+    return frf.band(lo, hi), None if w is None else w[keep]
+
+
+def _initial_model(data: FRF, bands: BandSelection, solver: Solver) -> ModalModel:
+    """Per-mode pole LS (5.6–5.9) then residues and residual terms (5.10–5.13)."""
+    rows = []
+    for a, b in zip(bands.lo_line.tolist(), bands.hi_line.tolist()):
+        f, h = data.freq_hz[a : b + 1], data.resp[a : b + 1]
+        pole = pole_ls(f, h, solver=solver)
+        if not f[0] <= pole.fn_hz <= f[-1]:
+            raise InputError(
+                f"no resonance in the band {f[0]:g}–{f[-1]:g} Hz: the pole LS puts the mode at "
+                f"{pole.fn_hz:g} Hz, outside it; check the peak frequency or widen band_hz"
+            )
+        res = residue_ls(f, h, fn_hz=[pole.fn_hz], zeta=[pole.zeta], powers=_LOCAL_POWERS, solver=solver)
+        rows.append((pole.fn_hz, pole.zeta, res.alpha[0], res.beta[0]))
+    fn, zeta, alpha, beta = (np.array(c) for c in zip(*rows))
+    return ModalModel(fn_hz=fn, zeta=zeta, alpha=alpha, beta=beta, unit=data.unit)
+
+
+def _global_ls(data: FRF, poles: ModalModel, weights: NDArray | None, solver: Solver) -> ModalModel:
+    """Re-solve every residue, real-pole residue and δ₀ with the poles fixed (5.15–5.19)."""
+    res = residue_ls(data.freq_hz, data.resp, fn_hz=poles.fn_hz, zeta=poles.zeta,
+                     real_pole_hz=poles.real_pole_hz, powers=(0,), weights=weights,
+                     solver=solver)  # fmt: skip
+    return ModalModel(fn_hz=poles.fn_hz, zeta=poles.zeta, alpha=res.alpha, beta=res.beta,
+                      real_pole_hz=poles.real_pole_hz, real_residue=res.real_residue,
+                      direct=res.power_coef, unit=data.unit)  # fmt: skip
+
+
+def _selected_first(model: ModalModel, peaks: PeakSelection, band: tuple[float, float]) -> ModalModel:
+    """Reorder the modes so that mode k is the one dominating selected peak k in its region.
+
+    After the remainder and the optimisation a remainder mode may have moved
+    onto a selected peak and the selected mode beside it; the selected slot
+    goes to the lightly damped (ζ < 0.2) mode between the geometric midpoints
+    to the neighbouring peaks with the largest contribution at the peak (the
+    nearest mode when there is none).
+    """
+    contrib = np.abs(model.evaluate_modes(peaks.freq_hz))  # (n_modes, n_peaks)
+    mids = np.sqrt(peaks.freq_hz[1:] * peaks.freq_hz[:-1])
+    edges = np.concatenate([[band[0]], mids, [band[1]]])
+    chosen: list[int] = []
+    for k in range(peaks.n_modes):
+        free = np.array([i not in chosen for i in range(model.n_modes)])
+        inside = free & (model.fn_hz >= edges[k]) & (model.fn_hz <= edges[k + 1]) & (model.zeta < 0.2)
+        if inside.any():
+            chosen.append(int(np.argmax(np.where(inside, contrib[:, k], -1.0))))
+        else:
+            chosen.append(int(np.argmin(np.where(free, np.abs(model.fn_hz - peaks.freq_hz[k]), np.inf))))
+    perm = chosen + [i for i in range(model.n_modes) if i not in chosen]
+    return dataclasses.replace(model, fn_hz=model.fn_hz[perm], zeta=model.zeta[perm],
+                               alpha=model.alpha[perm], beta=model.beta[perm])  # fmt: skip
+
+
+def fit_modal(
+    frf: FRF,
+    *,
+    n_modes: int | None = None,
+    peaks_hz: ArrayLike | None = None,
+    band_hz: tuple[float, float] | None = None,
+    remainder_order: int = 0,
+    global_opt: bool = False,
+    weights: ArrayLike | str | None = None,
+    solver: Solver = "auto",
+) -> FitResult:
+    """Fit a modal model to a measured FRF by the pipeline of thesis chapter 5.
+
+    Parameters
+    ----------
+    frf : FRF
+        Single-channel FRF in any unit (receptance, mobility, accelerance,
+        per-volt variants); the model is in the same unit.
+    n_modes : int, optional
+        Pick this many of the strongest peaks. Give exactly one of
+        `n_modes` and `peaks_hz`.
+    peaks_hz : array_like of float, optional
+        The peak frequencies in Hz to fit (the thesis's manual selection).
+    band_hz : (float, float), optional
+        Fit band in Hz (default: the whole FRF).
+    remainder_order : int, optional
+        Poles of the remainder dynamics (Eqn. 5.14); 0 (default) leaves only
+        a direct term δ₀.
+    global_opt : bool, optional
+        Optimise all pole locations afterwards (Eqn. 5.20). Default False.
+    weights : array_like of float, shape (n_freq,), or "relative", optional
+        Non-negative weight per line of `frf` (e.g. its coherence) for the
+        remainder, global LS and optimisation stages; ``"relative"`` uses
+        1/|resp| (a relative-error fit, for receptance spanning decades).
+        The per-mode local stages and the reported errors are unweighted.
+        Default: 1 on every line.
+    solver : {"auto", "lstsq", "cvxpy"}, optional
+        Route of the linear LS steps (see :func:`vibopt.fit.ls.solve_real_ls`).
+
+    Returns
+    -------
+    FitResult
+        The model, the peaks, bands, errors per stage and the fitted FRF.
+
+    Raises
+    ------
+    InputError
+        If the FRF is not single-channel, the band or a peak lies outside
+        the data, a mode's band has too few lines for its parameters, a band
+        holds no resonance, or an option is invalid.
+
+    Notes
+    -----
+    Stages: peaks (5.3.1) → band per mode from the mobility circle (5.3.1)
+    → pole LS per mode (5.6–5.9) → residues and residual terms per mode
+    (5.10–5.13) → remainder dynamics fitted to the measured minus modelled
+    response (5.14) → global LS of all residues and δ₀ (5.15–5.19) →
+    optional variable-projection optimisation of all poles (5.20).
+
+    Examples
+    --------
+    >>> true = ModalModel(fn_hz=[40.0, 90.0], zeta=[0.02, 0.01], alpha=[-500.0, -2000.0],
+    ...                   beta=[0.1, 0.3], direct=[1e-3], unit="m/s^2/N")
+    >>> data = true.evaluate(np.linspace(10.0, 150.0, 1401))
+    >>> fit = fit_modal(data, n_modes=2, global_opt=True)
+    >>> [round(float(f), 6) for f in fit.model.fn_hz]
+    [40.0, 90.0]
+    """
+    start = time.perf_counter()
+    if isinstance(remainder_order, bool) or not isinstance(remainder_order, (int, np.integer)) or remainder_order < 0:
+        raise InputError(f"remainder_order must be an integer >= 0, got {remainder_order!r}")
+    data, w = _fit_band(frf, band_hz, weights)
+    peaks = select_peaks(data, n_modes=n_modes, peaks_hz=peaks_hz)
+    bands = select_bands(data, peaks)
+    model = _initial_model(data, bands, solver)
+    stages, status = [stage_error("initial", data, model)], Status.OPTIMAL
+    poles = model
+    if remainder_order > 0:
+        rem = fit_remainder(data.freq_hz, data.resp - model.evaluate(data.freq_hz).resp,
+                            remainder_order, unit=data.unit, weights=w, solver=solver)  # fmt: skip
+        stages.append(stage_error("remainder", data, model + rem.model))
+        poles = model + rem.model
+    model = _global_ls(data, poles, w, solver)
+    stages.append(stage_error("global", data, model))
+    if global_opt:
+        opt = optimise_poles(data.freq_hz, data.resp, model, weights=w)
+        model = _selected_first(opt.model, peaks, (data.freq_hz[0], data.freq_hz[-1]))
+        stages.append(stage_error("optimised", data, model))
+        status = opt.status
+    fitted = model.evaluate(data.freq_hz)
+    band = (float(data.freq_hz[0]), float(data.freq_hz[-1]))
+    return FitResult(model, peaks.n_modes, peaks, bands, tuple(stages), fitted, band,
+                     time.perf_counter() - start, status)  # fmt: skip
