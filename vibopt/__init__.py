@@ -23,6 +23,7 @@ from .controllers import (
     read_controller,
     write_controller,
 )
+from .fit import FitResult, fit_modal
 from .frf import FRF, average, find_peaks, mode_peaks, parse_unit
 from .modal import ModalModel
 from .predict import LoopResponses, Predictor, loop_responses
@@ -34,6 +35,7 @@ from .stability import (
     stability_margins,
 )
 from .status import Status
+from .tune import TuningProblem, TuningResult, grid_search
 
 __version__ = "0.1.0"
 
@@ -55,6 +57,11 @@ __all__ = [
     "stability_margins",
     "mode_peaks",
     "Status",
+    "TuningProblem",
+    "TuningResult",
+    "grid_search",
+    "FitResult",
+    "fit_modal",
     "average",
     "find_peaks",
     "parse_unit",

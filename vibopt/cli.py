@@ -12,6 +12,7 @@ import argparse
 import json
 import logging
 import sys
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -19,7 +20,9 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError, VibOptError
+from .fit.command import register as _register_fit
 from .frf import FRF, find_peaks
+from .robust.command import register as _register_synth
 
 __all__ = ["main"]
 
@@ -97,6 +100,127 @@ def _cmd_problems(args: argparse.Namespace) -> int:
     raise InputError(f"unknown action {args.action!r}; use 'vibopt problems' or 'vibopt problems export'")
 
 
+# -------------------------------------------------------------------------- tune
+def _tuning_problem(args: argparse.Namespace) -> Any:
+    """The TuningProblem of ``--problem`` or ``--config``, with the command-line overrides."""
+    from .problems import load_problem
+    from .tune import TuningProblem
+
+    options = {
+        "configurations": args.configuration,
+        "aggregate": args.aggregate,
+        "objective": args.objective,
+    }
+    overrides = {key: value for key, value in options.items() if value is not None}
+    if args.problem is not None:
+        problem = TuningProblem.from_problem(load_problem(args.problem), **overrides)
+    else:
+        problem = TuningProblem.from_file(args.config, **overrides)
+    return problem if args.grid_n is None else problem.with_grid_size(args.grid_n)
+
+
+def _progress_bar(fraction: float) -> None:
+    """Draw the screening progress on stderr (a TTY)."""
+    done = int(round(30 * fraction))
+    bar = f"\rvibopt tune [{'#' * done}{'.' * (30 - done)}] {100 * fraction:5.1f} %"
+    print(bar, end="\n" if fraction >= 1.0 else "", file=sys.stderr, flush=True)
+
+
+def _write_tuned(result: Any, problem: Any, out_dir: Path) -> list[Path]:
+    """The tuned controller (TOML) and each configuration's predicted closed loop (CSV)."""
+    from .controllers import write_controller
+    from .io import write_csv
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / "controller.toml"]
+    write_controller(result.controller, paths[0])
+    multi = len(result.evaluation.configurations) > 1
+    for cfg in result.evaluation.configurations:
+        path = out_dir / (f"closed_loop_{cfg.name}.csv" if multi else "closed_loop.csv")
+        note = f"vibopt tune ({result.solver}): predicted closed loop, {problem.name} / {cfg.name}"
+        write_csv(cfg.responses.g_cl, path, comments=[note])
+        paths.append(path)
+    return paths
+
+
+def _print_tuning(result: Any, problem: Any) -> None:
+    """The readable summary of a tuning result."""
+    unit = problem.predictors[0].open_loop.unit
+    obj_unit = f"{unit}·Hz" if result.objective_kind == "area" else unit
+    names = ", ".join(result.configuration_names)
+    n_cfg = len(result.configuration_names)
+    print(f"problem      {problem.name or '-'} ({n_cfg} configuration(s): {names})")
+    print(f"solver       {result.solver}: {result.n_candidates} candidates, {result.seconds:.2f} s")
+    print(f"status       {result.status.value}: {result.message}")
+    label = "controller  " if result.ok else "least viol. "
+    print(f"{label} " + ", ".join(f"{k} = {v:.6g}" for k, v in result.params.items()))
+    if not result.ok and result.binding_constraint:
+        print(f"binding      {result.binding_constraint}")
+    change = 100.0 * (result.objective / result.open_loop_objective - 1.0)
+    lo, hi = result.band_hz
+    print(
+        f"objective    {result.objective_kind} over {lo:g}–{hi:g} Hz ({problem.aggregate}): "
+        f"{result.objective:.4g} {obj_unit} (open loop {result.open_loop_objective:.4g}, "
+        f"{change:+.1f} %)"
+    )
+    bounds = {c.kind: c.bound for c in problem.constraints}
+    for kind, name in (("max_sensitivity", "max |S|"), ("max_cosensitivity", "max |T|")):
+        bound = f" (bound {bounds[kind]:g})" if kind in bounds else ""
+        print(f"{name:<12} {getattr(result, kind):.4g}{bound}")
+    for kind in sorted(set(bounds) - {"max_sensitivity", "max_cosensitivity"}):
+        print(f"{kind:<12} {result.constraint_values[kind]:.4g} (bound {bounds[kind]:g})")
+    verdicts = ", ".join(
+        f"{c.encirclements} encirclements, {c.refined_hz.size} refined lines"
+        for c in result.certificates
+    )
+    print(f"stable       {'yes' if result.stable else 'NO'} (Nyquist: {verdicts})")
+    rejected = ", ".join(f"{k} {v}" for k, v in result.n_rejected.items() if v)
+    print(f"rejected     {rejected or 'none'}")
+    _print_modes(result)
+
+
+def _print_modes(result: Any) -> None:
+    """One line per mode peak and configuration: frequency, peak before/after, reduction, shift."""
+    rows = [(cfg, k) for cfg in result.evaluation.configurations for k in range(cfg.mode_hz.size)]
+    if not rows:
+        print("modes        no mode peak in the band")
+        return
+    print(
+        f"{'mode':<5} {'configuration':<16} {'f_open[Hz]':>10} {'f_closed[Hz]':>12} "
+        f"{'|G| open':>10} {'|G| closed':>10} {'reduction':>10} {'shift[Hz]':>9}"
+    )
+    for cfg, k in rows:
+        print(
+            f"{k + 1:<5} {cfg.name:<16} {cfg.mode_hz[k]:>10.2f} "
+            f"{cfg.closed_loop_peak_hz[k]:>12.2f} "
+            f"{cfg.open_loop_peak[k]:>10.4g} {cfg.closed_loop_peak[k]:>10.4g} "
+            f"{cfg.mode_reduction_pct[k]:>8.1f} % {cfg.mode_shift_hz[k]:>+9.2f}"
+        )
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tune import grid_search
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        problem = _tuning_problem(args)
+        result = grid_search(problem, progress=_progress_bar if sys.stderr.isatty() else None)
+    for message in dict.fromkeys(str(w.message) for w in caught):
+        print(f"vibopt: warning: {message}", file=sys.stderr)
+    written = _write_tuned(result, problem, Path(args.out)) if args.out and result.ok else []
+    if args.json:
+        _emit_json(result.to_json())
+    else:
+        _print_tuning(result, problem)
+        for path in written:
+            print(f"wrote        {path}")
+    if not result.ok:
+        unwritten = f" (nothing written to {args.out})" if args.out else ""
+        print(f"vibopt: tune: {result.status.value}: {result.message}{unwritten}", file=sys.stderr)
+        return EXIT_NOT_OK
+    return EXIT_OK
+
+
 # -------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
@@ -130,6 +254,27 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.set_defaults(func=_cmd_frf_info)
 
+    p = sub.add_parser("tune", help="tune a DVF controller from the measurements (thesis 4.4)")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--problem", metavar="NAME", help="a built-in problem ('vibopt problems')")
+    source.add_argument("--config", metavar="TOML", help="an exported problem.toml (or its folder)")
+    p.add_argument("--solver", choices=["grid"], default="grid", help="tuning method (grid)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write controller.toml and closed-loop CSV here")
+    p.add_argument("--grid-n", type=int, metavar="N", help="grid values per free parameter")
+    p.add_argument(
+        "--configuration",
+        action="append",
+        metavar="NAME",
+        help="tune for this configuration only (repeat for several; default all)",
+    )
+    p.add_argument("--aggregate", choices=["worst", "mean"], help="objective over configurations")
+    p.add_argument("--objective", choices=["area", "peak", "mode_peaks"], help="override objective")
+    p.set_defaults(func=_cmd_tune)
+
+    _register_fit(sub)
+    _register_synth(sub)
+
     p = sub.add_parser("demo", help="run the main job on a built-in problem and write a report folder")
     p.add_argument("--problem", default="flexure", help="problem name (default flexure)")
     p.add_argument("--out", default="vibopt-demo", help="output folder (default ./vibopt-demo)")
@@ -157,6 +302,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except VibOptError as exc:
         print(f"vibopt: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAILURE
+    except BrokenPipeError:  # e.g. `vibopt tune … | head`: the reader left, nothing to report
+        sys.stderr.close()
+        return EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

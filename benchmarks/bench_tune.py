@@ -1,0 +1,160 @@
+"""Benchmark: grid search (vibopt.tune.grid_search) on the thesis problems at growing grid sizes.
+
+Usage: ``python benchmarks/bench_tune.py [--quick]``. Prints one table: per case and grid size, the
+time of the whole solve (screening, objective and certification; min and median of N runs
+with ``time.perf_counter``), candidate-lines per second (candidates × measured lines ×
+configurations ÷ min time), peak traced memory of one more run, and the time ratio to two
+baselines measured in the same run on a subset of candidates and extrapolated per candidate:
+
+* ``x_loop``: a plain per-candidate Python loop — ``loop_responses`` (thesis 4.5) and
+  ``nyquist_check`` (no refinement) on every line, max |S| and |T|, the trapezoidal area;
+* ``x_naive``: a straightforward vectorised NumPy grid — the loops of a block of candidates as one
+  (n_cand, n_lines) array (``dvf_response_pair`` with every parameter broadcast, gain included),
+  |S| and |T| maxima, ``winding_numbers``, the area — no use of the DVF structure.
+
+Quality columns: status, certified stable, objective (the problem's unit × Hz), and the number
+of candidates feasible on the measured lines. ``--quick``: the flexure at 10³ and 10⁴ candidates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import time
+import warnings
+
+import numpy as np
+from _harness import header, peak_memory_mib, print_table, time_runs
+
+from vibopt.controllers import dvf_response_pair
+from vibopt.predict import loop_responses
+from vibopt.problems import load_problem
+from vibopt.stability import nyquist_check, winding_numbers
+from vibopt.tune import TuningProblem, grid_search
+
+# ---------------------------------------------------------------- parameter grid (asv-style)
+CASES = ["flexure", "lab_box", "production_box", "ram_machine"]
+N_CANDIDATES = [10**3, 10**4, 10**5, 10**6]
+REPEATS = {10**3: 5, 10**4: 5, 10**5: 3, 10**6: 1}
+N_LOOP = 100  # candidates timed in the per-candidate loop baseline
+N_NAIVE = 2000  # candidates timed in the naive vectorised baseline
+NAIVE_BLOCK = 200  # candidates per block of the naive baseline
+QUICK = {
+    "cases": ["flexure"],
+    "n_candidates": [10**3, 10**4],
+    "repeats": 3,
+    "n_loop": 20,
+    "n_naive": 400,
+}
+
+
+def setup(case: str, n_candidates: int) -> TuningProblem:
+    """The case's tuning problem with about `n_candidates` candidates (as many per parameter)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ill-conditioning notes of the noisy data
+        problem = TuningProblem.from_problem(load_problem(case))
+    n = max(2, round(n_candidates ** (1.0 / len(problem.parameters))))
+    return problem.with_grid_size(n)
+
+
+def candidates(problem: TuningProblem, n: int) -> list[dict[str, float]]:
+    """The first `n` candidates of the grid, as parameter dicts."""
+    names = [p.name for p in problem.parameters]
+    values = itertools.islice(itertools.product(*(p.values for p in problem.parameters)), n)
+    return [dict(zip(names, map(float, v))) for v in values]
+
+
+def loop_baseline(problem: TuningProblem, params: list[dict[str, float]]) -> float:
+    """Seconds per candidate of the plain per-candidate loop."""
+    f, band = problem.freq_hz, problem.band_index
+    t0 = time.perf_counter()
+    for p in params:
+        k = problem.controller(**p)
+        objectives = []
+        for pred in problem.predictors:
+            r = loop_responses(pred.open_loop, pred.plant, k)
+            cert = nyquist_check(f, r.loop, refine=False)
+            _ = cert.stable and np.abs(r.sens).max() <= 3.0 and np.abs(r.cosens).max() <= 3.0
+            objectives.append(np.trapezoid(r.g_cl.mag[band], f[band]))
+        max(objectives)
+    return (time.perf_counter() - t0) / len(params)
+
+
+def naive_baseline(problem: TuningProblem, params: list[dict[str, float]]) -> float:
+    """Seconds per candidate of the straightforward vectorised grid (blocks of candidates)."""
+    f, band = problem.freq_hz, problem.band_index
+    omega = 2 * math.pi * f
+    base = problem.base_controller.params
+    t0 = time.perf_counter()
+    for start in range(0, len(params), NAIVE_BLOCK):
+        block = params[start : start + NAIVE_BLOCK]
+        kw = {name: np.array([p.get(name, base[name]) for p in block])[:, None] for name in base}
+        k = dvf_response_pair(omega, **kw).to_complex()
+        objectives = []
+        for pred in problem.predictors:
+            loop = pred.plant * k
+            sens = 1.0 / np.abs(1.0 + loop)
+            ok = (winding_numbers(loop).encirclements == 0) & (sens.max(-1) <= 3.0)
+            ok &= (np.abs(loop) * sens).max(-1) <= 3.0
+            objectives.append(
+                np.trapezoid(pred.open_loop.mag[band] * sens[:, band], f[band], axis=-1)
+            )
+        np.max(objectives, axis=0)
+    return (time.perf_counter() - t0) / len(params)
+
+
+def run_case(
+    case: str, sizes: list[int], repeats: dict[int, int], n_loop: int, n_naive: int
+) -> list[list]:
+    rows = []
+    reference = setup(case, min(sizes[-1], 10**4))
+    per_loop = loop_baseline(reference, candidates(reference, n_loop))
+    per_naive = naive_baseline(reference, candidates(reference, n_naive))
+    for n in sizes:
+        problem = setup(case, n)
+        t_min, t_med, res = time_runs(lambda p=problem: grid_search(p), repeats[n])
+        peak, _ = peak_memory_mib(lambda p=problem: grid_search(p))
+        lines = problem.freq_hz.size * len(problem.predictors)
+        rows.append([
+            case, res.n_candidates, problem.freq_hz.size, len(problem.predictors), t_min, t_med,
+            res.n_candidates * lines / t_min / 1e6, peak, per_loop * res.n_candidates / t_min,
+            per_naive * res.n_candidates / t_min, res.status.value, res.stable, res.objective,
+            res.stats["n_feasible_sampled"],
+        ])  # fmt: skip
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--quick", action="store_true", help="the flexure at 10^3 and 10^4 candidates only"
+    )
+    args = parser.parse_args()
+    if args.quick:
+        cases, sizes = QUICK["cases"], QUICK["n_candidates"]
+        repeats, n_loop, n_naive = (
+            {n: QUICK["repeats"] for n in sizes},
+            QUICK["n_loop"],
+            QUICK["n_naive"],
+        )
+    else:
+        cases, sizes, repeats, n_loop, n_naive = CASES, N_CANDIDATES, REPEATS, N_LOOP, N_NAIVE
+    rows = [row for case in cases for row in run_case(case, sizes, repeats, n_loop, n_naive)]
+    columns = [
+        "case", "n_cand", "lines", "configs", "time_min_s", "time_median_s", "Mcand_lines_per_s",
+        "peak_MiB", "x_loop", "x_naive", "status", "certified", "objective", "n_feasible",
+    ]  # fmt: skip
+    notes = header(
+        "vibopt.tune.grid_search: time, throughput, peak memory, ratio to baselines in the same run"
+    )
+    notes.append(
+        f"baselines per candidate, extrapolated: x_loop on {n_loop} candidates, "
+        f"x_naive on {n_naive} "
+        f"(blocks of {NAIVE_BLOCK}); x = baseline time / grid time_min"
+    )
+    print_table(notes, columns, rows)
+
+
+if __name__ == "__main__":
+    main()

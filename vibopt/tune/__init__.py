@@ -1,0 +1,37 @@
+"""Model-free tuning of DVF controllers (thesis 4.4): the tuning problem, its results and solvers.
+
+:class:`TuningProblem` states the problem (configurations, free parameters,
+band, constraints, objective) and evaluates any controller independently;
+:func:`grid_search` is the thesis's grid method (Figure 4-5), vectorised and
+chunked; every solver returns a :class:`TuningResult`.
+"""
+
+from __future__ import annotations
+
+from .grid import grid_search, winding_for_gains
+from .problem import (
+    AGGREGATES,
+    CONSTRAINT_KINDS,
+    OBJECTIVES,
+    Constraint,
+    Parameter,
+    TuningProblem,
+    open_loop_modes,
+)
+from .result import REJECTION_RULES, ConfigurationEvaluation, Evaluation, TuningResult
+
+__all__ = [
+    "AGGREGATES",
+    "CONSTRAINT_KINDS",
+    "OBJECTIVES",
+    "REJECTION_RULES",
+    "ConfigurationEvaluation",
+    "Constraint",
+    "Evaluation",
+    "Parameter",
+    "TuningProblem",
+    "TuningResult",
+    "grid_search",
+    "open_loop_modes",
+    "winding_for_gains",
+]
