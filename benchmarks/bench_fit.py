@@ -13,7 +13,7 @@ With ``--thesis`` it also prints, for each problem's own measurement (the case's
 selected-mode parameters beside the thesis's (Tables 5-2, A-1, 6-4) and our RMS error beside the
 noise floor and the thesis's RMS (Tables 5-1, 5-3).
 
-Run:  python benchmarks/bench_fit.py [--problems lab_box,flexure] [--snr 60,40,20] [--thesis]
+Run:  python benchmarks/bench_fit.py [--problems lab_box,flexure] [--snr 60,40,20] [--thesis] [--quick]
 sdypy-EMA's LSCF is added as an outside peer when the package is installed.
 """
 
@@ -150,7 +150,10 @@ def main() -> None:
     parser.add_argument("--problems", default=",".join(CASES))
     parser.add_argument("--snr", default="60,40,20", help="SNR values in dB")
     parser.add_argument("--thesis", action="store_true", help="also print ours beside the thesis tables")
+    parser.add_argument("--quick", action="store_true", help="smoke run: flexure at 40 dB only")
     args = parser.parse_args()
+    if args.quick:
+        args.problems, args.snr, args.thesis = "flexure", "40", False
     header = (f"{'problem':<15} {'SNR':>4} {'method':<14} {'max dfn':>9} {'med dfn':>9} "
               f"{'max dzeta':>9} {'med dzeta':>9} {'RMS/floor':>9} {'time s':>7}")  # fmt: skip
     print(header)

@@ -1,0 +1,31 @@
+"""Every benchmark script runs with --quick and prints its table (no timing is asserted)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+COLUMNS = {
+    "bench_tune.py": ["time_min_s", "Mcand_lines_per_s", "peak_MiB", "x_loop", "certified", "objective"],
+    "bench_fit.py": ["max dfn", "max dzeta", "RMS/floor", "time s"],
+    "bench_robust.py": ["time_s", "ratio", "gamma", "gap", "status"],
+}
+
+
+@pytest.mark.parametrize("script", sorted(COLUMNS), ids=lambda s: s.removesuffix(".py"))
+def test_benchmark_quick_run_prints_its_columns(script, tmp_path):
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.run(
+        [sys.executable, str(BENCH / script), "--quick"],
+        capture_output=True, text=True, timeout=600, check=False, cwd=tmp_path, env=env,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    header = next(line for line in proc.stdout.splitlines() if all(c in line for c in COLUMNS[script][:2]))
+    for column in COLUMNS[script]:
+        assert column in header, (column, header)
+    assert len(proc.stdout.splitlines()) >= 3  # a header and at least one row
