@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from vibopt.cli import main
+from vibopt.controllers import read_controller
 from vibopt.io import read_frf
 from vibopt.problems import list_problems
 
@@ -99,5 +100,10 @@ def test_demo_runs_and_writes_its_report(tmp_path):
         capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "demo" / "bode_open_closed.png").stat().st_size > 10_000
-    assert "flexure" in proc.stdout
+    assert (tmp_path / "demo" / "bode_tuned.png").stat().st_size > 10_000
+    tuned = read_controller(tmp_path / "demo" / "tuned_controller.toml")
+    # the tuned controller damps both flexure modes, by the prediction the demo printed
+    rows = [line.split() for line in proc.stdout.splitlines() if line.strip().startswith(("1 ", "2 "))]
+    reductions = [float(r[5]) for r in rows]
+    assert len(reductions) == 2 and min(reductions) > 30.0, proc.stdout
+    assert tuned.gain < 0 and "Nyquist: stable" in proc.stdout
