@@ -199,12 +199,15 @@ def _print_modes(result: Any) -> None:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune import grid_search
+    from .tune import grid_search, nlp_solve
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         problem = _tuning_problem(args)
-        result = grid_search(problem, progress=_progress_bar if sys.stderr.isatty() else None)
+        if args.solver == "nlp":
+            result = nlp_solve(problem)
+        else:
+            result = grid_search(problem, progress=_progress_bar if sys.stderr.isatty() else None)
     for message in dict.fromkeys(str(w.message) for w in caught):
         print(f"vibopt: warning: {message}", file=sys.stderr)
     written = _write_tuned(result, problem, Path(args.out)) if args.out and result.ok else []
@@ -258,7 +261,12 @@ def _build_parser() -> argparse.ArgumentParser:
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--problem", metavar="NAME", help="a built-in problem ('vibopt problems')")
     source.add_argument("--config", metavar="TOML", help="an exported problem.toml (or its folder)")
-    p.add_argument("--solver", choices=["grid"], default="grid", help="tuning method (grid)")
+    p.add_argument(
+        "--solver",
+        choices=["grid", "nlp"],
+        default="grid",
+        help="grid: the thesis's grid search; nlp: CasADi/IPOPT, seeded by a coarse grid (default grid)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write controller.toml and closed-loop CSV here")
     p.add_argument("--grid-n", type=int, metavar="N", help="grid values per free parameter")

@@ -3,12 +3,14 @@
 :class:`TuningProblem` states the problem (configurations, free parameters,
 band, constraints, objective) and evaluates any controller independently;
 :func:`grid_search` is the thesis's grid method (Figure 4-5), vectorised and
-chunked; every solver returns a :class:`TuningResult`.
+chunked; :func:`nlp_solve` poses the same problem as a constrained NLP in
+CasADi/IPOPT; every solver returns a :class:`TuningResult`.
 """
 
 from __future__ import annotations
 
 from .grid import grid_search, winding_for_gains
+from .nlp import IPOPT_STATUS, nlp_solve
 from .problem import (
     AGGREGATES,
     CONSTRAINT_KINDS,
@@ -32,6 +34,8 @@ __all__ = [
     "TuningProblem",
     "TuningResult",
     "grid_search",
+    "IPOPT_STATUS",
+    "nlp_solve",
     "open_loop_modes",
     "winding_for_gains",
 ]

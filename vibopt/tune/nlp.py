@@ -106,7 +106,10 @@ IPOPT_STATUS: Mapping[str, Status] = MappingProxyType(
     }
 )
 _DEFAULT_IPOPT: Mapping[str, Any] = MappingProxyType(
-    {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 200, "mu_init": 1e-4, "print_level": 0, "sb": "yes"}
+    {
+        "tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 200, "mu_init": 1e-4,
+        "print_level": 0, "sb": "yes",
+    }  # fmt: skip
 )
 #: Relative tightening of every bound inside the NLP (so a solution lies strictly inside).
 _TIGHTEN = 1e-6
@@ -121,7 +124,7 @@ _WINDING_MARGIN = 1e-3
 #: A peak epigraph may under-estimate the sampled peak by this (relative) before lines are added.
 _PEAK_TOL = 1e-7
 _COARSE_COMBINATIONS = 36
-_N_SOBOL = 16
+_N_SOBOL = 8
 _MIN_SLOTS = 64
 # The slot kinds: one selector entry each in a slot's data.
 _KINDS = (
@@ -208,7 +211,8 @@ def _peak_groups(problem: TuningProblem, i: int) -> list[NDArray[np.intp]]:
     if problem.objective == "peak":
         return [lines]
     modes = problem.mode_hz[i]
-    edges = np.concatenate([[problem.band_hz[0]], np.sqrt(modes[1:] * modes[:-1]), [problem.band_hz[1]]])
+    lo, hi = problem.band_hz
+    edges = np.concatenate([[lo], np.sqrt(modes[1:] * modes[:-1]), [hi]])
     return [lines[(f[lines] >= lo) & (f[lines] <= hi)] for lo, hi in zip(edges[:-1], edges[1:])]
 
 
@@ -221,10 +225,11 @@ def _configs(problem: TuningProblem, ref: float) -> tuple[_Config, ...]:
         g_abs = np.abs(pred.open_loop.resp)
         weight = _trapezoid_weights(f[band]) * g_abs[band] / ref if area else np.zeros(0)
         n_obj = weight.size
-        data = np.vstack(
-            [omega[band][:n_obj], pred.plant.real[band][:n_obj], pred.plant.imag[band][:n_obj], weight]
+        plant = pred.plant[band][:n_obj]
+        data = np.vstack([omega[band][:n_obj], plant.real, plant.imag, weight])
+        groups = (
+            () if area else tuple((g, float(np.max(g_abs[g]))) for g in _peak_groups(problem, i))
         )
-        groups = () if area else tuple((g, float(np.max(g_abs[g]))) for g in _peak_groups(problem, i))
         out.append(_Config(i, pred.plant, g_abs, data, groups))
     return tuple(out)
 
@@ -408,6 +413,11 @@ def _build(ctx: _Context, n_slots: int) -> _Model:
     try:
         solver = ca.nlpsol("vibopt_tune", "ipopt", nlp, opts)
     except RuntimeError as exc:
+        if "Invalid options" in str(exc):
+            raise InputError(
+                f"IPOPT refused the options {dict(ctx.ipopt_options)!r}; check the names and "
+                "values against the IPOPT option reference"
+            ) from exc
         raise SolverError(f"CasADi could not build the IPOPT solver: {exc}") from exc
     return _Model(solver, n, n_e, has_z, n_slots, width)
 
@@ -504,7 +514,8 @@ def _peak_candidates(
         gid = ctx.group_offset(i) + k
         under |= bool(np.max(value) > e[gid] * (1.0 + _PEAK_TOL))
         slack = 1.0 - value / np.max(value)
-        out += [(i, float(f[lines[j]]), "peak", gid) for j in _local_minima(slack, 0.05, _NEW_PER_KIND)]
+        near = _local_minima(slack, _SLACK_GENERATE, _NEW_PER_KIND)
+        out += [(i, float(f[lines[j]]), "peak", gid) for j in near]
     return out, under
 
 
@@ -536,7 +547,8 @@ def _candidates(
             f, loop = cert.freq_hz, cert.loop
         for kind, slack in _slacks(ctx, i, f, loop, ctrl, guard, evaluation is None).items():
             failed |= bool(np.min(slack) < 0.0)
-            out += [(i, float(f[j]), kind, -1) for j in _local_minima(slack, threshold, _NEW_PER_KIND)]
+            near = _local_minima(slack, threshold, _NEW_PER_KIND)
+            out += [(i, float(f[j]), kind, -1) for j in near]
     return out, failed
 
 
@@ -571,7 +583,9 @@ class _Pool:
         return len(self.slots) - n
 
 
-def _slot_data(ctx: _Context, slots: Sequence[_Slot], guard: DVFController | None, width: int) -> NDArray:
+def _slot_data(
+    ctx: _Context, slots: Sequence[_Slot], guard: DVFController | None, width: int
+) -> NDArray[np.float64]:
     """The (width, n) data of the slots: ω, P, peak weight, 1/|G|², winding seed, selectors."""
     data = np.zeros((width, len(slots)))
     f_all = ctx.problem.freq_hz
@@ -609,7 +623,9 @@ class _Solve:
     iterations: int
 
 
-def _epigraphs(ctx: _Context, ctrl: DVFController) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _epigraphs(
+    ctx: _Context, ctrl: DVFController
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Feasible starting values of the peak epigraphs e and of the worst-case variable z."""
     e, per = [], []
     for i, cfg in enumerate(ctx.configs):
@@ -647,7 +663,8 @@ def _solve(
     stats = model.solver.stats()
     y = np.asarray(sol["x"], dtype=np.float64).ravel()
     k = model.n_theta
-    return _Solve(y[:k], y[k : k + model.n_e], str(stats["return_status"]), int(stats["iter_count"]))
+    status, iters = str(stats["return_status"]), int(stats["iter_count"])
+    return _Solve(y[:k], y[k : k + model.n_e], status, iters)
 
 
 # --------------------------------------------------------------------------- one start
@@ -666,7 +683,9 @@ class _Start:
     @property
     def status(self) -> Status:
         """The mapped status of the last IPOPT solve (FAILED when none ran)."""
-        return IPOPT_STATUS.get(self.statuses[-1], Status.FAILED) if self.statuses else Status.FAILED
+        if not self.statuses:
+            return Status.FAILED
+        return IPOPT_STATUS.get(self.statuses[-1], Status.FAILED)
 
     @property
     def certified(self) -> bool:
@@ -816,14 +835,14 @@ def _outcome(starts: list[_Start]) -> tuple[Status, _Start | None, str]:
         word = "converged" if status is Status.OPTIMAL else f"stopped ({best.statuses[-1]})"
         return status, best, f"best of {len(done)} certified starts ({n_ok} optimal); IPOPT {word}"
     tried = [s for s in starts if s.evaluation is not None]
-    best = min(tried, key=lambda s: _rank_key(s.evaluation)) if tried else None  # type: ignore[arg-type]
+    best = min(tried, key=lambda s: _rank_key(s.evaluation)) if tried else None  # type: ignore
     raw = sorted({s.statuses[-1] for s in starts if s.statuses})
     if best is None or all(s.status is Status.FAILED for s in starts):
         return Status.FAILED, best, f"every IPOPT solve failed ({', '.join(raw)})"
     if any(s.status is Status.INFEASIBLE for s in starts) and not any(s.certified for s in starts):
         return Status.INFEASIBLE, best, f"IPOPT reports the problem infeasible ({', '.join(raw)})"
     if any(s.certified for s in starts):  # certified, but IPOPT did not succeed
-        return Status.FAILED, best, f"certified points, but IPOPT did not converge ({', '.join(raw)})"
+        return Status.FAILED, best, f"certified points, but IPOPT failed ({', '.join(raw)})"
     return (
         Status.UNCERTIFIED,
         best,
@@ -835,7 +854,7 @@ def _outcome(starts: list[_Start]) -> tuple[Status, _Start | None, str]:
 def nlp_solve(
     problem: TuningProblem,
     *,
-    n_starts: int = 3,
+    n_starts: int = 2,
     seeds: Sequence[Mapping[str, float]] | None = None,
     ipopt_options: Mapping[str, Any] | None = None,
     refine: bool = True,
@@ -851,8 +870,8 @@ def nlp_solve(
         the variables (their grid counts only size the coarse seeding grid).
     n_starts : int, optional
         Number of starts, >= 1: the coarse grid's certified optimum, the
-        user's `seeds`, then the best-ranked of 16 scrambled Sobol points
-        (certified-stable first). Default 3.
+        user's `seeds`, then the best-ranked of 8 scrambled Sobol points
+        (certified-stable first). Default 2.
     seeds : sequence of mapping, optional
         Extra starting points, each a mapping of every free parameter name
         to a value (the parameter's unit). They count towards `n_starts`.
@@ -889,6 +908,7 @@ def nlp_solve(
     ------
     InputError
         If `problem` is not a TuningProblem or an option is invalid.
+        An IPOPT option IPOPT refuses is an InputError too.
     SolverError
         If CasADi cannot build the solver or IPOPT raises (a broken
         backend); IPOPT's failures to solve are statuses, not exceptions.
