@@ -3,7 +3,8 @@
 The demo takes a thesis problem (synthetic measurements from the thesis's own
 model, see ``problems/``) through the commissioning engineer's job: the two
 measurements, the model-free prediction (thesis 4.5–4.6), the tuned DVF
-controller (4.4), its certificate, and — because a problem carries its true
+controller (4.4: the thesis's grid search, and the same problem as an NLP), its
+certificate, and — because a problem carries its true
 model — the closed loop that controller really gives, beside the prediction.
 It computes every number it prints and writes the files and figures it names.
 """
@@ -20,7 +21,7 @@ from .frf import FRF
 from .io import write_csv
 from .problems import export_problem, load_problem
 from .report import bode_figure, save_figure
-from .tune import TuningProblem, grid_search
+from .tune import TuningProblem, grid_search, nlp_solve
 
 __all__ = ["run_demo"]
 
@@ -55,11 +56,16 @@ def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[st
         f"{len(problem.configurations)} configuration(s)"
     )
     tuning = TuningProblem.from_problem(problem)
-    echo(f"2. grid search (thesis 4.4, Figure 4-5) over {tuning.n_candidates} DVF candidates, predicted by (4.5–4.6)")
-    result = grid_search(tuning)
+    echo("2. tuning the DVF controller on the prediction (4.5–4.6), certified by Nyquist:")
+    grid = grid_search(tuning)
     echo(
-        f"   status {result.status.value}, {result.seconds:.2f} s; rejected: "
-        + ", ".join(f"{k} {v}" for k, v in result.n_rejected.items() if v)
+        f"   grid search (thesis 4.4, Figure 4-5): {grid.n_candidates} candidates, {grid.seconds:.2f} s, "
+        f"status {grid.status.value}, area {grid.objective:.5g}"
+    )
+    result = nlp_solve(tuning)
+    echo(
+        f"   NLP (CasADi/IPOPT): {result.stats.get('n_starts')} starts, {result.stats.get('iterations')} "
+        f"iterations, {result.seconds:.2f} s, status {result.status.value}, area {result.objective:.5g}"
     )
     if not result.ok:
         echo(f"   no certified controller: {result.message}")
