@@ -253,13 +253,31 @@ class FRF:
     def with_unit(self, unit: str) -> FRF:
         """Return a copy labelled with `unit` (for files that did not record one).
 
-        The values are not changed; use the ``to_*`` methods to convert.
+        Parameters
+        ----------
+        unit : str
+            Any spelling :func:`parse_unit` accepts.
+
+        Returns
+        -------
+        FRF
+            The same values with the new unit; use the ``to_*`` methods to convert.
         """
         return self._replace(unit=unit)
 
     # ------------------------------------------------------------ operations
     def band(self, lo_hz: float, hi_hz: float) -> FRF:
         """Return the lines with ``lo_hz <= freq_hz <= hi_hz``.
+
+        Parameters
+        ----------
+        lo_hz, hi_hz : float
+            Band edges in Hz, inclusive.
+
+        Returns
+        -------
+        FRF
+            The lines in the band (response, coherence) on the sub-grid.
 
         Raises
         ------
@@ -282,6 +300,16 @@ class FRF:
         """Interpolate onto another grid inside the measured range.
 
         Real and imaginary parts are interpolated linearly (coherence too).
+
+        Parameters
+        ----------
+        freq_hz : array_like of float
+            Target grid in Hz, strictly increasing, inside the measured range.
+
+        Returns
+        -------
+        FRF
+            The FRF on `freq_hz`.
 
         Raises
         ------
@@ -325,15 +353,32 @@ class FRF:
         """Convert a motion FRF to displacement per input (m/N or m/V).
 
         Acceleration is divided by (jω)² = −ω², velocity by jω.
+
+        Returns
+        -------
+        FRF
+            Displacement per newton or per volt.
         """
         return self._to_motion_order(0)
 
     def to_velocity(self) -> FRF:
-        """Convert a motion FRF to velocity per input (m/s/N or m/s/V)."""
+        """Convert a motion FRF to velocity per input (m/s/N or m/s/V).
+
+        Returns
+        -------
+        FRF
+            Velocity per newton or per volt.
+        """
         return self._to_motion_order(1)
 
     def to_acceleration(self) -> FRF:
-        """Convert a motion FRF to acceleration per input (m/s^2/N or m/s^2/V)."""
+        """Convert a motion FRF to acceleration per input (m/s^2/N or m/s^2/V).
+
+        Returns
+        -------
+        FRF
+            Acceleration per newton or per volt.
+        """
         return self._to_motion_order(2)
 
     def _to_quantity(self, quantity: str) -> FRF:
@@ -348,6 +393,11 @@ class FRF:
     def to_receptance(self) -> FRF:
         """Convert to receptance (m/N); accelerance is multiplied by −1/ω² (thesis 3.4.2).
 
+        Returns
+        -------
+        FRF
+            Receptance in m/N.
+
         Raises
         ------
         UnitError
@@ -357,11 +407,23 @@ class FRF:
         return self._to_quantity("receptance")
 
     def to_mobility(self) -> FRF:
-        """Convert to mobility (m/s/N)."""
+        """Convert to mobility (m/s/N); see :meth:`to_receptance`.
+
+        Returns
+        -------
+        FRF
+            Mobility in m/s/N.
+        """
         return self._to_quantity("mobility")
 
     def to_accelerance(self) -> FRF:
-        """Convert to accelerance (m/s^2/N)."""
+        """Convert to accelerance (m/s^2/N); see :meth:`to_receptance`.
+
+        Returns
+        -------
+        FRF
+            Accelerance in m/s^2/N.
+        """
         return self._to_quantity("accelerance")
 
     def divide_by_actuator(self, actuator: FRF, *, interpolate: bool = False) -> FRF:
@@ -375,6 +437,11 @@ class FRF:
             If the grids differ, interpolate the actuator model onto this
             FRF's grid (it must cover it). Default False: differing grids
             are an error, so no data is altered without asking.
+
+        Returns
+        -------
+        FRF
+            The response per newton (m/N, m/s/N or m/s^2/N), coherence dropped.
 
         Raises
         ------

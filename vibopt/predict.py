@@ -211,7 +211,18 @@ class Predictor:
         return self.open_loop.freq_hz
 
     def predict(self, controller: Controller) -> LoopResponses:
-        """Predicted loop responses and closed loop of `controller` (4.5)."""
+        """Predicted loop responses and closed loop of `controller` (4.5).
+
+        Parameters
+        ----------
+        controller : Controller
+            Any controller with ``evaluate(freq_hz)``.
+
+        Returns
+        -------
+        LoopResponses
+            L, S, T, K, effort and G_clp on the measured grid.
+        """
         return loop_responses(self.open_loop, self.plant, controller)
 
 
