@@ -27,6 +27,8 @@ from .fit import FitResult, fit_modal
 from .frf import FRF, average, find_peaks, mode_peaks, parse_unit
 from .modal import ModalModel
 from .predict import LoopResponses, Predictor, loop_responses
+from .rig import VirtualRig
+from .signals import Chirp, ImpactTrain, Sinestream, welch_frf
 from .stability import (
     Margins,
     NyquistCertificate,
@@ -35,7 +37,7 @@ from .stability import (
     stability_margins,
 )
 from .status import Status
-from .tune import TuningProblem, TuningResult, grid_search
+from .tune import TuningProblem, TuningResult, convex_solve, grid_search, nlp_solve
 
 __version__ = "0.1.0"
 
@@ -60,6 +62,13 @@ __all__ = [
     "TuningProblem",
     "TuningResult",
     "grid_search",
+    "nlp_solve",
+    "convex_solve",
+    "VirtualRig",
+    "Sinestream",
+    "Chirp",
+    "ImpactTrain",
+    "welch_frf",
     "FitResult",
     "fit_modal",
     "average",

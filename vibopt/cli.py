@@ -146,7 +146,8 @@ def _write_tuned(result: Any, problem: Any, out_dir: Path) -> list[Path]:
 def _print_tuning(result: Any, problem: Any) -> None:
     """The readable summary of a tuning result."""
     unit = problem.predictors[0].open_loop.unit
-    obj_unit = f"{unit}·Hz" if result.objective_kind == "area" else unit
+    displacement = unit.replace("m/s^2/", "m/").replace("m/s/", "m/")
+    obj_unit = {"area": f"{unit}·Hz", "chatter": displacement}.get(result.objective_kind, unit)
     names = ", ".join(result.configuration_names)
     n_cfg = len(result.configuration_names)
     print(f"problem      {problem.name or '-'} ({n_cfg} configuration(s): {names})")
@@ -162,6 +163,10 @@ def _print_tuning(result: Any, problem: Any) -> None:
         f"objective    {result.objective_kind} over {lo:g}–{hi:g} Hz ({problem.aggregate}): "
         f"{result.objective:.4g} {obj_unit} (open loop {result.open_loop_objective:.4g}, "
         f"{change:+.1f} %)"
+    )
+    print(
+        f"depth of cut x{result.depth_of_cut_improvement:.3g} "
+        "(min Re G / min Re G_clp, worst configuration: the chatter-free depth of cut of a 1-DOF model)"
     )
     bounds = {c.kind: c.bound for c in problem.constraints}
     for kind, name in (("max_sensitivity", "max |S|"), ("max_cosensitivity", "max |T|")):
@@ -199,13 +204,15 @@ def _print_modes(result: Any) -> None:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune import grid_search, nlp_solve
+    from .tune import convex_solve, grid_search, nlp_solve
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         problem = _tuning_problem(args)
         if args.solver == "nlp":
             result = nlp_solve(problem)
+        elif args.solver == "convex":
+            result = convex_solve(problem)
         else:
             result = grid_search(problem, progress=_progress_bar if sys.stderr.isatty() else None)
     for message in dict.fromkeys(str(w.message) for w in caught):
@@ -263,9 +270,10 @@ def _build_parser() -> argparse.ArgumentParser:
     source.add_argument("--config", metavar="TOML", help="an exported problem.toml (or its folder)")
     p.add_argument(
         "--solver",
-        choices=["grid", "nlp"],
+        choices=["grid", "nlp", "convex"],
         default="grid",
-        help="grid: the thesis's grid search; nlp: CasADi/IPOPT, seeded by a coarse grid (default grid)",
+        help="grid: the thesis's grid search; nlp: CasADi/IPOPT, seeded by a coarse grid; convex: "
+        "convex-concave iterations in cvxpy that keep every iterate stable (default grid)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write controller.toml and closed-loop CSV here")
@@ -277,7 +285,11 @@ def _build_parser() -> argparse.ArgumentParser:
         help="tune for this configuration only (repeat for several; default all)",
     )
     p.add_argument("--aggregate", choices=["worst", "mean"], help="objective over configurations")
-    p.add_argument("--objective", choices=["area", "peak", "mode_peaks"], help="override objective")
+    p.add_argument(
+        "--objective",
+        choices=["area", "peak", "mode_peaks", "chatter"],
+        help="override the problem's objective (chatter: most negative Re G_clp; convex solver only)",
+    )
     p.set_defaults(func=_cmd_tune)
 
     _register_fit(sub)

@@ -13,7 +13,9 @@ import pytest
 
 from vibopt.errors import InputError
 from vibopt.problems import load_problem
-from vibopt.robust import actuated_plant, augw, hinf_norm
+from vibopt.robust import actuated_plant, augw, hinf_norm, hinfsyn, shift_poles
+from vibopt.robust.compare import compare_with_dvf
+from vibopt.robust.command import run_synth
 from vibopt.robust._ss import lower_lft, matrices
 from vibopt.robust.command import register
 from vibopt.robust.design import design_controller
@@ -101,11 +103,10 @@ _IGNORE_ILL = pytest.mark.filterwarnings("ignore::vibopt.predict.IllConditionedW
 def test_flexure_routes_agree(flexure, method: str) -> None:
     ric = design_controller(flexure, method=method)
     lmi = design_controller(flexure, method=method, route="lmi")
-    if method == "h2":
-        assert lmi.synthesis.gamma == pytest.approx(ric.synthesis.gamma, rel=2e-3)
-    else:  # the H∞ LMI reconstruction on the 14-state flexure is ill-conditioned (report)
-        assert lmi.synthesis.bound == pytest.approx(ric.synthesis.gamma, rel=0.1)
-    assert ric.synthesis.ok and np.all(np.real(ric.synthesis.closed_loop.poles()) < 0)
+    # stated tolerance: 2e-3 relative (seen: H∞ 1.7e-4 with the LMI re-solved at γ(1 + 2e-4); H2 6e-4)
+    assert lmi.synthesis.gamma == pytest.approx(ric.synthesis.gamma, rel=2e-3)
+    for res in (ric.synthesis, lmi.synthesis):
+        assert res.ok and np.all(np.real(res.closed_loop.poles()) < 0)
 
 
 @_IGNORE_ILL
@@ -134,3 +135,79 @@ def test_synth_command_json(tmp_path: Path) -> None:
                          "max_sensitivity", "seconds"}
     assert rc == 0 and data["stable"] and data["order"] == 4
     assert np.load(tmp_path / "controller.npz")["dt"] == pytest.approx(1 / 4000.0)
+
+
+def test_shift_poles_moves_only_axis_poles_and_unblocks_synthesis() -> None:
+    w1 = 1 / S * (10 / (S + 10))  # integrator: undetectable from y
+    with pytest.raises(InputError, match="detectable"):
+        hinfsyn(augw(1 / (S + 1), w1=w1, w2=0.1), 1, 1)
+    shifted = shift_poles(w1, min_damping=1e-3)
+    assert sorted(shifted.poles().real) == pytest.approx([-10.0, -1e-3 * 10.0])  # 0 → −ζ·max|λ|
+    assert hinfsyn(augw(1 / (S + 1), w1=shifted, w2=0.1), 1, 1).ok
+    undamped = shift_poles(control.tf([1.0], [1.0, 0.0, 400.0]), min_damping=0.01)
+    assert np.sort_complex(undamped.poles()) == pytest.approx([-0.2 - 20j, -0.2 + 20j], abs=1e-9)
+    with pytest.raises(InputError, match="min_damping"):
+        shift_poles(w1, min_damping=0.0)
+
+
+def test_rising_control_weight(flexure) -> None:
+    cfg = flexure.configurations[0]
+    plant = actuated_plant(cfg.actuator_path, cfg.actuator_model)
+    level = 0.05 * hinf_norm(plant)
+    w2 = control_weight(0.05, plant, rise=10.0, corner_hz=20.0)
+    assert abs(w2(0j)) == pytest.approx(10.0 * level) and abs(w2(2j * np.pi * 1e4)) == pytest.approx(level, rel=1e-3)
+    with pytest.raises(InputError, match="rise must be >= 1"):
+        control_weight(0.05, plant, rise=0.5, corner_hz=20.0)
+    with pytest.raises(InputError, match="needs corner_hz"):
+        control_weight(0.05, plant, rise=10.0)
+
+
+@_IGNORE_ILL
+def test_table_7_2_side_by_side_out_of_sample(flexure) -> None:
+    rows = {r.name: r for r in compare_with_dvf(flexure, thesis_dvf={"gain": -750.0, "hpf_hz": 29.0, "lpf_hz": 62.0})}
+    assert list(rows) == ["DVF (thesis)", "DVF (tuned)", "H∞", "H2"]
+    assert all(r.stable for r in rows.values())  # the 4th-order 4 kHz controllers too, on the FRF
+    # the calibration: the thesis's DVF row (81 %, 52 %; 46 → 56 Hz, 95.5 → 90.5 Hz)
+    assert rows["DVF (thesis)"].mode_reduction_pct == pytest.approx([81.0, 52.0], abs=3.0)
+    assert rows["DVF (thesis)"].mode_shift_hz == pytest.approx([10.0, -5.0], abs=2.5)
+    h2, hinf = rows["H2"], rows["H∞"]
+    assert np.all(h2.mode_reduction_pct > 50.0)  # thesis: 80 %, 63 %
+    assert hinf.mode_reduction_pct[0] > hinf.mode_reduction_pct[1] + 20.0  # thesis: 85 %, 39 %
+    # thesis 7.3.3: DVF needs more effort and has the higher sensitivity than H2
+    assert rows["DVF (thesis)"].max_effort > 2.0 * h2.max_effort
+    assert rows["DVF (thesis)"].max_sensitivity > h2.max_sensitivity
+
+
+@_IGNORE_ILL
+def test_noisy_flexure_hinf_needs_rolloff_for_certificate() -> None:
+    noisy = load_problem("flexure")  # the default 5–250 Hz FRFs with noise
+    flat = design_controller(noisy, method="hinf", order=4, sample_rate_hz=4000.0)
+    rolled = design_controller(noisy, method="hinf", order=4, sample_rate_hz=4000.0, control_rise=10.0)
+    assert not flat.stable and "5 Hz" in flat.certificate.notes[0]  # uncertain below the first line
+    assert rolled.stable and rolled.mode_reduction_pct[0] > rolled.mode_reduction_pct[1] + 20.0
+    k_low = [abs(r.controller.evaluate([5.0])[0]) for r in (flat, rolled)]
+    assert k_low[1] < k_low[0] / 3.0
+
+
+@_IGNORE_ILL
+def test_counter_phase_h2_damps_every_mode_where_dvf_cannot() -> None:
+    problem = load_problem("counter_phase")
+    rows = {r.name: r for r in compare_with_dvf(problem, band_hz=(20.0, 150.0))}
+    dvf, h2, hinf = rows["DVF (tuned)"], rows["H2"], rows["H∞"]
+    assert dvf.stable and np.min(dvf.mode_reduction_pct) < -20.0  # the 50 Hz mode amplified
+    assert h2.stable and np.all(h2.mode_reduction_pct > 0.5)  # every mode lower (115 Hz only ~1 %)
+    assert np.min(hinf.mode_reduction_pct) < 0.0  # honest: the 4th-order H∞ does not (report)
+
+
+@_IGNORE_ILL
+@pytest.mark.parametrize("method,route", [("hinf", "riccati"), ("hinf", "lmi"), ("h2", "riccati"), ("h2", "lmi")])
+def test_synth_command_all_combinations(method: str, route: str, capsys) -> None:
+    parser = argparse.ArgumentParser(prog="vibopt")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["synth", "--problem", "flexure", "--method", method, "--route", route,
+                              "--order", "4", "--fs-hz", "4000", "--json"])
+    rc = run_synth(args)
+    data = json.loads(capsys.readouterr().out)
+    assert data["route"] == route and data["order"] == 4 and data["gamma"] > 0.0
+    assert rc == (0 if data["stable"] else 3)
+    assert data["stable"] == (method == "h2")  # noisy flexure: the flat H∞ K fails at 5 Hz (see above)

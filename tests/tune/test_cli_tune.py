@@ -37,7 +37,7 @@ def tune_json(argv, capsys):
 def test_json_keys_and_types(capsys):
     code, obj, _ = tune_json(["--problem", "flexure", "--grid-n", "5"], capsys)
     assert code == 0
-    assert tuple(obj) == JSON_KEYS
+    assert tuple(obj) == JSON_KEYS + ("depth_of_cut_improvement",)
     for key, kind in TYPES.items():
         assert isinstance(obj[key], kind), key
     assert obj["status"] == "optimal" and obj["stable"] is True and obj["n_candidates"] == 125

@@ -304,6 +304,6 @@ def test_several_configurations_hold_each_constraint():
 
 def test_to_json_has_exactly_the_cli_keys(small):
     out = grid_search(small).to_json()
-    assert tuple(out) == JSON_KEYS
+    assert tuple(out) == JSON_KEYS + ("depth_of_cut_improvement",)
     assert out["status"] == "optimal" and out["solver"] == "grid" and out["stable"] is True
     assert len(out["mode_reduction_pct"]) == 2 and out["band_hz"] == [20.0, 150.0]

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 
+from .._blas import limit_blas_threads
 from .._validate import freq_grid
 from ..errors import InputError
 from ..modal import ModalModel
@@ -173,6 +175,7 @@ def optimise_poles(
     weights: ArrayLike | None = None,
     max_nfev: int = 100,
     max_free_zeta: float = 0.5,
+    ftol: float = 1e-4,
 ) -> GlobalOptFit:
     """Move all poles of `model` to minimise the RMS error, residues solved inside (Eqn. 5.20).
 
@@ -194,6 +197,12 @@ def optimise_poles(
         Modes damped more than this keep their poles (their residues are
         still re-solved): heavily damped remainder terms only shape the
         background and, being nearly collinear, slow the search. Default 0.5.
+    ftol : float, optional
+        Stop when a step lowers the sum of squares by less than this
+        fraction. Default 1e-4: on noisy data the sum of squares of n_freq
+        lines fluctuates by sqrt(1/n_freq) relative (1e-2 for 6400 lines),
+        so smaller decreases only fit the noise; on exact data the cost
+        falls by large fractions until `xtol`/`gtol` (1e-8, 1e-10) stop it.
 
     Returns
     -------
@@ -203,14 +212,15 @@ def optimise_poles(
     Raises
     ------
     InputError
-        If the shapes disagree, or there are fewer real equations than
-        unknowns.
+        If the shapes disagree, `ftol` is not in (0, 1), or there are fewer
+        real equations than unknowns.
 
     Notes
     -----
     The outer variables are log ωₖ, ζₖ and log pᵣ; the residual is the
     projection of the weighted measurement off the span of the model's
-    columns (variable projection), so only the poles are iterated.
+    columns (variable projection), so only the poles are iterated. BLAS
+    runs single-threaded inside (threadpoolctl).
 
     Examples
     --------
@@ -234,8 +244,11 @@ def optimise_poles(
     y = np.concatenate([(w * h).real, (w * h).imag])
     prob = _Problem(2 * np.pi * f, y, w, model.n_modes, n_direct, x0, free)
     rms0 = float(np.linalg.norm(prob.residual(x0[free])) / np.sqrt(f.size))
-    sol = least_squares(prob.residual, x0[free], jac=prob.jacobian, bounds=(lo[free], hi[free]), x_scale="jac",
-                        ftol=1e-8, xtol=1e-8, gtol=1e-10, max_nfev=max_nfev)  # fmt: skip
+    if not 0.0 < ftol < 1.0:
+        raise InputError(f"ftol must lie in (0, 1), got {ftol!r}")
+    with limit_blas_threads():
+        sol = least_squares(prob.residual, x0[free], jac=prob.jacobian, bounds=(lo[free], hi[free]),
+                            x_scale="jac", ftol=ftol, xtol=1e-8, gtol=1e-10, max_nfev=max_nfev)  # fmt: skip
     x = prob.expand(sol.x)
     c = prob.inner(x)[2]
     k = model.n_modes

@@ -14,6 +14,7 @@ from ..frf import FRF
 from ..modal import ModalModel
 from ..status import Status
 from .bands import BandSelection, select_bands
+from .._blas import limit_blas_threads
 from .global_opt import optimise_poles
 from .ls import Solver, pole_ls, residue_ls
 from .peaks import PeakSelection, select_peaks
@@ -287,7 +288,9 @@ def fit_modal(
     → pole LS per mode (5.6–5.9) → residues and residual terms per mode
     (5.10–5.13) → remainder dynamics fitted to the measured minus modelled
     response (5.14) → global LS of all residues and δ₀ (5.15–5.19) →
-    optional variable-projection optimisation of all poles (5.20).
+    optional variable-projection optimisation of all poles (5.20). The
+    stages run with BLAS limited to one thread
+    (threadpoolctl, see ``vibopt._blas``).
 
     Examples
     --------
@@ -304,6 +307,19 @@ def fit_modal(
     data, w = _fit_band(frf, band_hz, weights)
     peaks = select_peaks(data, n_modes=n_modes, peaks_hz=peaks_hz)
     bands = select_bands(data, peaks)
+    with limit_blas_threads():
+        model, stages, status = _stages(data, w, peaks, bands, remainder_order, global_opt, solver)
+    fitted = model.evaluate(data.freq_hz)
+    band = (float(data.freq_hz[0]), float(data.freq_hz[-1]))
+    return FitResult(model, peaks.n_modes, peaks, bands, tuple(stages), fitted, band,
+                     time.perf_counter() - start, status)  # fmt: skip
+
+
+def _stages(
+    data: FRF, w: NDArray | None, peaks: PeakSelection, bands: BandSelection, remainder_order: int,
+    global_opt: bool, solver: Solver,
+) -> tuple[ModalModel, list[StageError], Status]:
+    """Run the local, remainder, global and optimisation stages; return the model, errors and status."""
     model = _initial_model(data, bands, solver)
     stages, status = [stage_error("initial", data, model)], Status.OPTIMAL
     poles = model
@@ -319,7 +335,4 @@ def fit_modal(
         model = _selected_first(opt.model, peaks, (data.freq_hz[0], data.freq_hz[-1]))
         stages.append(stage_error("optimised", data, model))
         status = opt.status
-    fitted = model.evaluate(data.freq_hz)
-    band = (float(data.freq_hz[0]), float(data.freq_hz[-1]))
-    return FitResult(model, peaks.n_modes, peaks, bands, tuple(stages), fitted, band,
-                     time.perf_counter() - start, status)  # fmt: skip
+    return model, stages, status

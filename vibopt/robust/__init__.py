@@ -8,12 +8,12 @@ controller.
 from __future__ import annotations
 
 from .augment import actuated_plant, augw
-from .design import THESIS_IMPROVEMENT_FACTOR, DesignReport, design_controller
+from .design import DEFAULT_CONTROL_RISE, THESIS_IMPROVEMENT_FACTOR, DesignReport, design_controller
 from .norms import h2_norm, hinf_norm
 from .reduce import ReductionResult, balanced_truncation, discretize
 from .result import IterationRecord, SynthesisResult
 from .synthesis import h2syn, hinfsyn
-from .weights import band_pass, control_weight, makeweight, sensitivity_weight
+from .weights import band_pass, control_weight, makeweight, sensitivity_weight, shift_poles
 
 __all__ = [
     "hinf_norm",
@@ -22,6 +22,7 @@ __all__ = [
     "sensitivity_weight",
     "control_weight",
     "makeweight",
+    "shift_poles",
     "augw",
     "actuated_plant",
     "hinfsyn",
@@ -34,4 +35,5 @@ __all__ = [
     "design_controller",
     "DesignReport",
     "THESIS_IMPROVEMENT_FACTOR",
+    "DEFAULT_CONTROL_RISE",
 ]

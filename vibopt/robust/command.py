@@ -1,7 +1,7 @@
 """The ``vibopt synth`` sub-command (the lead wires :func:`register` into ``cli``).
 
 ``vibopt synth (--problem NAME | --config FILE) --method hinf|h2 [--route riccati|lmi]
-[--order N] [--fs-hz F] [--json] [--out DIR]``. Exit status as ``cli``: 0 when the
+[--order N] [--fs-hz F] [--control-rise R] [--json] [--out DIR]``. Exit status as ``cli``: 0 when the
 design is certified stable on the measured FRF, 3 when it is not, 2 on bad input.
 """
 
@@ -51,6 +51,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--route", choices=("riccati", "lmi"), default="riccati")
     p.add_argument("--order", type=int, default=None, help="reduce the controller to N states")
     p.add_argument("--fs-hz", type=float, default=None, help="discretise (Tustin) at this rate in Hz")
+    p.add_argument("--control-rise", type=float, default=None,
+                   help="W2's DC gain over its band gain (default 1, the thesis's constant W2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, help="write controller.npz and synth.json to DIR")
     p.set_defaults(func=run_synth)
@@ -107,7 +109,8 @@ def run_synth(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         report = design_controller(
-            problem, method=args.method, route=args.route, order=args.order, sample_rate_hz=args.fs_hz
+            problem, method=args.method, route=args.route, order=args.order, sample_rate_hz=args.fs_hz,
+            control_rise=args.control_rise,
         )
     summary = _summary(args, report)
     if args.out:

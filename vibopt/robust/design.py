@@ -22,10 +22,15 @@ from .result import SynthesisResult
 from .synthesis import h2syn, hinfsyn
 from .weights import control_weight, sensitivity_weight
 
-__all__ = ["DesignReport", "design_controller", "THESIS_IMPROVEMENT_FACTOR"]
+__all__ = ["DesignReport", "design_controller", "THESIS_IMPROVEMENT_FACTOR", "DEFAULT_CONTROL_RISE"]
 
 #: Table 7-1's improvement factors.
 THESIS_IMPROVEMENT_FACTOR = {"hinf": 0.05, "h2": 0.01}
+#: W2's rise below the band (:func:`~vibopt.robust.control_weight`); 1 is the thesis's constant W2.
+#: That W2 leaves the H∞ controller flat (|K| ≈ 400 V per m/s from 5 to 250 Hz on ``flexure``), so
+#: a noisy plant estimate at the band edges can break the Nyquist certificate; ``control_rise=10``
+#: makes it roll off below the high-pass corner (Riccati route; the LMI solver fails on that plant).
+DEFAULT_CONTROL_RISE = {"hinf": 1.0, "h2": 1.0}
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,14 +81,16 @@ def design_controller(
     sample_rate_hz: float | None = None,
     improvement_factor: float | None = None,
     band_hz: tuple[float, float] = (20.0, 120.0),
+    control_rise: float | None = None,
 ) -> DesignReport:
     """Synthesise, reduce, discretise and check an H∞ or H2 controller for a problem (thesis 7.3).
 
     Parameters
     ----------
     problem : Problem
-        Its first configuration's structure model (G_d = H) and actuator
-        model build the plant; its measured FRFs check the result.
+        Its first configuration's actuator path H and actuator model build
+        the plant; its structure model (G_d, or H when absent) builds W1; its
+        measured FRFs check the result.
     method : {"hinf", "h2"}
         Synthesis problem.
     route : {"riccati", "lmi"}, optional
@@ -96,6 +103,10 @@ def design_controller(
         W2's factor (:mod:`vibopt.robust.weights`); default Table 7-1's.
     band_hz : (float, float), optional
         High- and low-pass corners of W1's band-pass, in Hz (Table 7-1: 20, 120).
+    control_rise : float, optional
+        W2's DC gain over its band gain, rising below ``band_hz[0]``
+        (:func:`~vibopt.robust.control_weight`); default
+        :data:`DEFAULT_CONTROL_RISE` (1, the thesis's constant W2).
 
     Returns
     -------
@@ -121,9 +132,11 @@ def design_controller(
         raise InputError(f"problem {problem.name!r} has no structure/actuator models; fit one first")
     plant = actuated_plant(cfg.actuator_path, cfg.actuator_model)
     factor = THESIS_IMPROVEMENT_FACTOR[method] if improvement_factor is None else improvement_factor
-    w1 = sensitivity_weight(cfg.actuator_path, norm="inf" if method == "hinf" else "2",
+    disturbance = cfg.model if cfg.model is not None else cfg.actuator_path  # G_d of Eqn. 7.6
+    w1 = sensitivity_weight(disturbance, norm="inf" if method == "hinf" else "2",
                             hp_hz=band_hz[0], lp_hz=band_hz[1])
-    p_aug = augw(plant, w1, control_weight(factor, plant))
+    rise = DEFAULT_CONTROL_RISE[method] if control_rise is None else control_rise
+    p_aug = augw(plant, w1, control_weight(factor, plant, rise=rise, corner_hz=band_hz[0]))
     synth = (hinfsyn if method == "hinf" else h2syn)(p_aug, 1, 1, route=route)
     k = synth.controller
     if order is not None:

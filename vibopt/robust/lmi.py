@@ -12,10 +12,12 @@ from typing import Any, Literal, NamedTuple
 
 import cvxpy as cp
 import numpy as np
+import scipy.linalg as la
 
 from ..errors import InputError, SolverError
 from ..status import Status
 from ._plant import (
+    Normalised,
     Plant,
     check_assumptions,
     check_h2_feedthrough,
@@ -24,7 +26,7 @@ from ._plant import (
     recover,
     unscale_time,
 )
-from ._ss import Matrix, Realization
+from ._ss import Matrix, Realization, is_stable, scaled
 from .result import IterationRecord, SynthesisResult, certify, failed
 
 __all__ = ["STATUS_MAP", "hinf_norm_lmi", "h2_norm_lmi", "hinfsyn_lmi", "h2syn_lmi"]
@@ -47,6 +49,9 @@ _OPTIONS: dict[str, dict[str, Any]] = {
     "scs": {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iters": 100_000},
 }
 _EPS = 1e-9
+# H∞ synthesis, stage 2: relative γ slack and the bound on the Lyapunov variables (× stage 1's)
+_REFINE = 2e-4
+_BOUND = 10.0
 
 
 def _sym(block: Any) -> Any:
@@ -186,58 +191,173 @@ def _closed_loop_blocks(plant: Plant, v: _Vars) -> tuple[Any, Any, Any, Any]:
     return acl, bcl, ccl, dcl
 
 
-def _coupling(v: _Vars, n: int) -> Any:
-    """[[X, I], [I, Y]] ≻ 0 (with a margin)."""
-    return _sym(cp.bmat([[v.x, np.eye(n)], [np.eye(n), v.y]])) >> _EPS * np.eye(2 * n)
+def _coupling(v: _Vars, n: int, margin: Any = _EPS) -> Any:
+    """[[X, I], [I, Y]] ≽ margin · I (X − Y⁻¹ ≻ 0 with room to spare)."""
+    return _sym(cp.bmat([[v.x, np.eye(n)], [np.eye(n), v.y]])) >> margin * np.eye(2 * n)
+
+
+def _factor(x: Matrix, y: Matrix) -> tuple[Matrix, Matrix]:
+    """M, N with M Nᵀ = I − XY from the SVD U Σ Vᵀ, balanced: M = U Σ^½, N = V Σ^½."""
+    u, s, vt = la.svd(np.eye(x.shape[0]) - x @ y)
+    root = np.sqrt(s)
+    return u * root[None, :], vt.T * root[None, :]
 
 
 def _reconstruct(plant: Plant, x: Matrix, y: Matrix, ah: Matrix, bh: Matrix, ch: Matrix, dh: Matrix) -> Realization:
-    """Controller from the change of variables with M = I, N = I − YX (so M Nᵀ = I − XY)."""
+    """Controller from the change of variables (SGC 1997, Eqn. 3.8), M Nᵀ = I − XY by SVD.
+
+    Inverts B̂ = N Bk + Y B2 Dk, Ĉ = Ck Mᵀ + Dk C2 X and
+    Â = N Ak Mᵀ + N Bk C2 X + Y B2 Ck Mᵀ + Y (A + B2 Dk C2) X.
+    """
     a, _, b2, _, c2, _, _, _, _ = plant.blocks()
-    n_mat = np.eye(a.shape[0]) - y @ x
+    m, n_mat = _factor(x, y)
     dk = dh
-    ck = ch - dk @ c2 @ x
+    ck = np.linalg.solve(m, (ch - dk @ c2 @ x).T).T
     bk = np.linalg.solve(n_mat, bh - y @ b2 @ dk)
-    ak = np.linalg.solve(n_mat, ah - n_mat @ bk @ c2 @ x - y @ b2 @ ck - y @ (a + b2 @ dk @ c2) @ x)
+    rest = ah - n_mat @ bk @ c2 @ x - y @ b2 @ ck @ m.T - y @ (a + b2 @ dk @ c2) @ x
+    ak = np.linalg.solve(n_mat, np.linalg.solve(m, rest.T).T)
     return Realization(ak, bk, ck, dk)
 
 
-def _hinf_constraints(plant: Plant, v: _Vars, gamma: Any) -> list[Any]:
-    acl, bcl, ccl, dcl = _closed_loop_blocks(plant, v)
-    nw, nz = plant.nw, plant.nz
-    big = cp.bmat(
-        [
-            [acl + acl.T, bcl, ccl.T],
-            [bcl.T, -gamma * np.eye(nw), dcl.T],
-            [ccl, dcl, -gamma * np.eye(nz)],
-        ]
-    )
-    return [_coupling(v, plant.real.a.shape[0]), _sym(big) << -_EPS * np.eye(big.shape[0])]
+def _bounded_real(acl: Any, bcl: Any, ccl: Any, dcl: Any, gamma: Any) -> Any:
+    """[[𝒜 + 𝒜ᵀ, ℬ, 𝒞ᵀ], [ℬᵀ, −γI, 𝒟ᵀ], [𝒞, 𝒟, −γI]] ≺ 0 (bounded-real lemma, transformed)."""
+    nw, nz = bcl.shape[1], ccl.shape[0]
+    big = cp.bmat([[acl + acl.T, bcl, ccl.T], [bcl.T, -gamma * np.eye(nw), dcl.T], [ccl, dcl, -gamma * np.eye(nz)]])
+    return _sym(big) << -_EPS * np.eye(big.shape[0])
 
 
-def _values(v: _Vars) -> tuple[Matrix, ...]:
+def _values(v: Any) -> tuple[Matrix, ...]:
     return tuple(np.asarray(m.value, dtype=np.float64) for m in v)
+
+
+class _Stage(NamedTuple):
+    """Outcome of the two-stage LMI solve: candidate controllers (normalised plant; stage 2 first)."""
+
+    candidates: tuple[tuple[Realization, Status], ...]
+    rows: tuple[IterationRecord, ...]
+    level: float
+
+
+def _two_stage(build: Any, reconstruct: Any, solver: str) -> _Stage:
+    """Minimise γ, then re-solve at γ(1 + δ) for a well-conditioned point and reconstruct K.
+
+    `build(gamma, ref)` returns (variables, constraints, margin): with `ref`
+    None, for a γ variable and a fixed margin (margin None); with `ref` the
+    first solution's values, for a fixed γ, bounds from `ref` and a margin
+    variable to maximise. `reconstruct(values)` returns K.
+    """
+    gamma = cp.Variable()
+    v, cons, _ = build(gamma, None)
+    first = cp.Problem(cp.Minimize(gamma), cons)
+    status = solve(first, solver)
+    rows = [IterationRecord(float(gamma.value) if status.ok else float("nan"), status.ok, first.status)]
+    if not status.ok:
+        return _Stage((), tuple(rows), float("nan"))
+    level = float(gamma.value) * (1.0 + _REFINE)
+    v2, cons2, margin = build(level, _values(v))
+    second = cp.Problem(cp.Maximize(margin), cons2)
+    status2 = solve(second, solver)
+    rows.append(IterationRecord(level, status2.ok, f"re-solve at gamma*(1+{_REFINE:g}): {second.status}"))
+    first_k = (reconstruct(_values(v)), status)
+    candidates = ((reconstruct(_values(v2)), status2), first_k) if status2.ok else (first_k,)
+    return _Stage(candidates, tuple(rows), float(gamma.value))
+
+
+def _general(plant: Plant) -> tuple[Any, Any]:
+    """Builder and reconstruction of the Scherer–Gahinet–Chilali synthesis LMIs (general case)."""
+    n = plant.real.a.shape[0]
+
+    def build(gamma: Any, ref: tuple[Matrix, ...] | None) -> tuple[Any, list[Any], Any]:
+        v = _new_vars(n, plant.nmeas, plant.ncon)
+        margin = cp.Variable() if ref is not None else None
+        cons = [_coupling(v, n, _EPS if margin is None else margin), _bounded_real(*_closed_loop_blocks(plant, v), gamma)]
+        if ref is not None:
+            cap = _BOUND * max(float(np.max(la.eigvalsh(ref[0]))), float(np.max(la.eigvalsh(ref[1]))))
+            cons += [v.x << cap * np.eye(n), v.y << cap * np.eye(n)]
+        return v, cons, margin
+
+    return build, lambda vals: _reconstruct(plant, *vals)
+
+
+class _FiVars(NamedTuple):
+    """Full-information unknowns: Q = P⁻¹, W = F Q, and the feedforward Fw (u = F x + Fw w)."""
+
+    q: Any
+    w: Any
+    fw: Any
+
+
+def _feedforward(plant: Plant) -> tuple[Any, Any]:
+    """Builder and reconstruction for a disturbance-feedforward plant (ZDG 16.4).
+
+    With D21 = I (normalised, nw = nmeas) and A − B1 C2 stable, the output-
+    feedback γ equals the full-information γ: the filter LMI holds for Y → ∞,
+    where the SGC LMIs have no finite optimum and the interior-point solution
+    is inaccurate. The full-information LMI (in Q, W, Fw) is solved instead and
+    K = [A − B1C2 + B2(F − FwC2), B1 + B2Fw; F − FwC2, Fw] reconstructs w and x.
+    """
+    a, b1, b2, c1, c2, d11, d12, _, _ = plant.blocks()
+    n = a.shape[0]
+
+    def build(gamma: Any, ref: tuple[Matrix, ...] | None) -> tuple[Any, list[Any], Any]:
+        v = _FiVars(cp.Variable((n, n), symmetric=True), cp.Variable((plant.ncon, n)),
+                    cp.Variable((plant.ncon, plant.nw)))
+        margin = cp.Variable() if ref is not None else None
+        cl = (a @ v.q + b2 @ v.w, b1 + b2 @ v.fw, c1 @ v.q + d12 @ v.w, d11 + d12 @ v.fw)
+        cons = [v.q >> (_EPS if margin is None else margin) * np.eye(n), _bounded_real(*cl, gamma)]
+        if ref is not None:
+            cons.append(v.q << _BOUND * float(np.max(la.eigvalsh(ref[0]))) * np.eye(n))
+        return v, cons, margin
+
+    def reconstruct(vals: tuple[Matrix, ...]) -> Realization:
+        q, w, fw = vals
+        f = np.linalg.solve(q, w.T).T
+        ck = f - fw @ c2
+        return Realization(a - b1 @ c2 + b2 @ ck, b1 + b2 @ fw, ck, fw)
+
+    return build, reconstruct
+
+
+def _is_feedforward(plant: Plant) -> bool:
+    """True for the disturbance-feedforward structure (normalised D21 = I, A − B1 C2 stable)."""
+    a, b1, _, _, c2, _, _, _, _ = plant.blocks()
+    return plant.nw == plant.nmeas and is_stable(a - b1 @ c2)
+
+
+def _rebalanced(norm: Normalised) -> Normalised:
+    """The normalised plant state-balanced again (the u, y scalings of normalisation unbalance it)."""
+    return norm._replace(plant=norm.plant._replace(real=scaled(norm.plant.real, 1.0)))
 
 
 def hinfsyn_lmi(
     p_sys: Any, nmeas: int, ncon: int, *, solver: Literal["clarabel", "scs"] = "clarabel"
 ) -> SynthesisResult:
-    """H∞ synthesis by the bounded-real LMIs: minimise γ, reconstruct K (see :func:`vibopt.robust.hinfsyn`)."""
+    """H∞ synthesis by LMIs: minimise γ, re-solve at γ(1+δ), reconstruct K (see :func:`vibopt.robust.hinfsyn`).
+
+    Notes
+    -----
+    Stage 1 minimises γ. Stage 2 fixes γ₁(1 + δ), δ = ``_REFINE`` (2e-4),
+    bounds the Lyapunov variables by ``_BOUND`` (10) times stage 1's largest
+    eigenvalue and maximises the margin of [[X, I], [I, Y]] (or of Q), which
+    keeps I − XY (or Q) well conditioned for the reconstruction. Both stages'
+    controllers are certified; the stable one with the lower norm is returned
+    (an inaccurate solver, e.g. SCS, can spoil either). Plants of the
+    disturbance-feedforward type (every S/KS ``augw`` plant with a stable G)
+    use the full-information LMI (:func:`_feedforward`).
+    """
     plant = partition(p_sys, nmeas, ncon)
     check_assumptions(plant, orthogonal_d=True)
-    norm = normalise(plant)
-    v = _new_vars(plant.real.a.shape[0], nmeas, ncon)
-    gamma = cp.Variable()
-    problem = cp.Problem(cp.Minimize(gamma), _hinf_constraints(norm.plant, v, gamma))
-    status = solve(problem, solver)
-    level = float(gamma.value) if status.ok else float("nan")
-    rows = (IterationRecord(level, status.ok, problem.status),)
-    if not status.ok:
-        return failed(p_sys, plant, method="hinf", route="lmi", iterations=rows)
-    k = unscale_time(recover(norm, _reconstruct(norm.plant, *_values(v))), plant.omega0)
-    return certify(
-        p_sys, plant, k, method="hinf", route="lmi", iterations=rows, bound=level, status=status
-    )
+    norm = _rebalanced(normalise(plant))
+    build, reconstruct = (_feedforward if _is_feedforward(norm.plant) else _general)(norm.plant)
+    stage = _two_stage(build, reconstruct, solver)
+    if not stage.candidates:
+        return failed(p_sys, plant, method="hinf", route="lmi", iterations=stage.rows)
+    results = [
+        certify(p_sys, plant, unscale_time(recover(norm, k), plant.omega0), method="hinf", route="lmi",
+                iterations=stage.rows, bound=stage.level, status=status)
+        for k, status in stage.candidates
+    ]
+    return min(results, key=lambda r: (not r.ok, r.gamma))
 
 
 def h2syn_lmi(

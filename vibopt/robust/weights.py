@@ -17,12 +17,18 @@ import math
 from typing import Literal
 
 import control
+import numpy as np
+import scipy.linalg as la
 
 from ..errors import InputError
 from ..modal import ModalModel
+from ._ss import matrices
 from .norms import h2_norm, hinf_norm
 
-__all__ = ["band_pass", "sensitivity_weight", "control_weight", "makeweight"]
+__all__ = ["band_pass", "sensitivity_weight", "control_weight", "makeweight", "shift_poles"]
+
+#: Damping ratio below which :func:`sensitivity_weight` moves a weight pole (:func:`shift_poles`).
+MIN_WEIGHT_DAMPING = 1e-3
 
 _TWO_PI = 2.0 * math.pi
 
@@ -91,7 +97,9 @@ def sensitivity_weight(
     Returns
     -------
     control.StateSpace
-        W1, dimensionless (‖G_d/‖G_d‖‖ = 1), strictly proper.
+        W1, dimensionless (‖G_d/‖G_d‖‖ = 1), strictly proper. Modes of G_d
+        with ζ < :data:`MIN_WEIGHT_DAMPING` (1e-3) get that damping
+        (:func:`shift_poles`); a fitted, lightly damped G_d is unchanged.
 
     Raises
     ------
@@ -107,13 +115,19 @@ def sensitivity_weight(
     """
     if norm not in ("inf", "2"):
         raise InputError(f"norm must be 'inf' (H-infinity) or '2' (H2), got {norm!r}")
-    g = disturbance.to_statespace()
+    g = shift_poles(disturbance.to_statespace())
     size = hinf_norm(g) if norm == "inf" else h2_norm(g)
     return control.ss(control.series(control.ss(band_pass(hp_hz, lp_hz, zeta=zeta)), g * (1.0 / size)))
 
 
-def control_weight(improvement_factor: float, plant: control.StateSpace) -> control.StateSpace:
-    """The thesis's control weight W2 = constant (Eqn. 7.7), from the improvement factor.
+def control_weight(
+    improvement_factor: float,
+    plant: control.StateSpace,
+    *,
+    rise: float = 1.0,
+    corner_hz: float | None = None,
+) -> control.StateSpace:
+    """The thesis's control weight W2 = constant (Eqn. 7.7), from the improvement factor, optionally rising at low frequency.
 
     Parameters
     ----------
@@ -122,26 +136,53 @@ def control_weight(improvement_factor: float, plant: control.StateSpace) -> cont
         the mapping.
     plant : control.StateSpace
         The actuated plant P (stable), whose H∞ norm normalises the weight.
+    rise : float, optional
+        W2's gain at DC over its gain in the band, ≥ 1. Default 1: the
+        thesis's constant W2. A rise > 1 makes the synthesised controller roll
+        off below `corner_hz`, where a measured FRF is usually noisy.
+    corner_hz : float, optional
+        Frequency in Hz below which W2 rises (the band's lower edge, e.g. W1's
+        high-pass corner); required when `rise` > 1.
 
     Returns
     -------
     control.StateSpace
-        The static gain W2 = `improvement_factor` · ‖P‖∞, in V per (m/s) per
-        unit of P⁻¹ (so that W2·K is dimensionless).
+        W2 = c · (s + ω_c)/(s + ω_c/rise) with c = `improvement_factor` ·
+        ‖P‖∞ (static gain c when `rise` = 1), in V per (m/s) per unit of P⁻¹
+        (so that W2·K is dimensionless).
 
     Raises
     ------
     InputError
-        If the factor is not a finite positive number, or P is unstable.
+        If the factor is not a finite positive number, `rise` < 1, `corner_hz`
+        is missing or not positive when needed, or P is unstable.
+
+    Notes
+    -----
+    The rising W2 is :func:`makeweight` (dc = rise·c, hf = c): first order,
+    pole −ω_c/rise, zero −ω_c, both real and stable, and biproper, so D12 keeps
+    full rank.
 
     Examples
     --------
     >>> import control
     >>> control_weight(0.05, control.tf([2.0], [1.0, 1.0])).D
     array([[0.1]])
+    >>> w2 = control_weight(0.05, control.tf([2.0], [1.0, 1.0]), rise=10.0, corner_hz=20.0)
+    >>> round(float(abs(w2(0j))), 6)
+    1.0
     """
     factor = _positive(improvement_factor, "improvement_factor")
-    return control.ss([], [], [], [[factor * hinf_norm(plant)]])
+    level = factor * hinf_norm(plant)
+    r = _positive(rise, "rise")
+    if r < 1.0:
+        raise InputError(f"rise must be >= 1 (W2's DC gain over its band gain), got {rise!r}")
+    if r == 1.0:
+        return control.ss([], [], [], [[level]])
+    if corner_hz is None:
+        raise InputError(f"rise={rise!r} > 1 needs corner_hz, the frequency below which W2 rises")
+    wc = _TWO_PI * _positive(corner_hz, "corner_hz")
+    return control.ss(control.tf([level, level * wc], [1.0, wc / r]))
 
 
 def makeweight(dc_gain: float, crossover_hz: float, hf_gain: float, *, mag: float = 1.0) -> control.StateSpace:
@@ -182,3 +223,61 @@ def makeweight(dc_gain: float, crossover_hz: float, hf_gain: float, *, mag: floa
     wc = _TWO_PI * _positive(crossover_hz, "crossover_hz")
     w0 = wc * math.sqrt((m**2 - hf**2) / (dc**2 - m**2))
     return control.ss(control.tf([hf, w0 * dc], [1.0, w0]))
+
+
+def shift_poles(sys: control.StateSpace, *, min_damping: float = MIN_WEIGHT_DAMPING) -> control.StateSpace:
+    """Move the poles of a weight whose damping ratio is below `min_damping` off the imaginary axis.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+        Continuous-time weight (e.g. W1 with an integrator or an undamped mode).
+    min_damping : float, optional
+        Smallest damping ratio ζ = −Re λ / |λ| kept, in (0, 1). Default 1e-3.
+
+    Returns
+    -------
+    control.StateSpace
+        The weight with each pole λ of ζ < `min_damping` moved to
+        Re λ = −`min_damping` · |λ| (imaginary part kept); a pole at 0 moves to
+        −`min_damping` · ω_ref, ω_ref the largest pole modulus (1 rad/s if all
+        are 0). Every other pole, and B, C, D, are unchanged.
+
+    Raises
+    ------
+    InputError
+        If `sys` is not a continuous system or `min_damping` is not in (0, 1).
+
+    Notes
+    -----
+    Both synthesis routes need it: a pole on the imaginary axis in a weight is
+    unstabilisable from u or undetectable from y, or a P12/P21 zero on the
+    axis (the assumption checks name it). The shift acts on the diagonal
+    blocks of the real Schur form, so no other pole moves.
+
+    Examples
+    --------
+    >>> import control
+    >>> w = shift_poles(control.tf([1.0], [1.0, 0.0, 100.0]))  # undamped at 10 rad/s
+    >>> [complex(round(p.real, 6), round(p.imag, 6)) for p in sorted(w.poles(), key=lambda p: p.imag)]
+    [(-0.01-10j), (-0.01+10j)]
+    """
+    zeta = float(min_damping)
+    if not 0.0 < zeta < 1.0:
+        raise InputError(f"min_damping must be in (0, 1), got {min_damping!r}")
+    a, b, c, d = matrices(sys, "sys")
+    if a.shape[0] == 0:
+        return control.ss(a, b, c, d)
+    t, z = la.schur(a, output="real")
+    lam = la.eigvals(a)
+    ref = float(np.max(np.abs(lam))) or 1.0
+    i = 0
+    while i < t.shape[0]:
+        size = 2 if i + 1 < t.shape[0] and t[i + 1, i] != 0.0 else 1
+        block = t[i : i + size, i : i + size]
+        mu = la.eigvals(block)[0]
+        target = -zeta * (abs(mu) if abs(mu) > 0.0 else ref)
+        if mu.real > target:
+            t[i : i + size, i : i + size] = block + (target - mu.real) * np.eye(size)
+        i += size
+    return control.ss(t, z.T @ b, c @ z, d)

@@ -4,11 +4,13 @@
 band, constraints, objective) and evaluates any controller independently;
 :func:`grid_search` is the thesis's grid method (Figure 4-5), vectorised and
 chunked; :func:`nlp_solve` poses the same problem as a constrained NLP in
-CasADi/IPOPT; every solver returns a :class:`TuningResult`.
+CasADi/IPOPT; :func:`convex_solve` iterates convexified problems in cvxpy that
+keep every iterate stable; every solver returns a :class:`TuningResult`.
 """
 
 from __future__ import annotations
 
+from .convex import CVXPY_STATUS, convex_solve
 from .grid import grid_search, winding_for_gains
 from .nlp import IPOPT_STATUS, nlp_solve
 from .problem import (
@@ -18,6 +20,7 @@ from .problem import (
     Constraint,
     Parameter,
     TuningProblem,
+    min_real_displacement,
     open_loop_modes,
 )
 from .result import REJECTION_RULES, ConfigurationEvaluation, Evaluation, TuningResult
@@ -36,6 +39,9 @@ __all__ = [
     "grid_search",
     "IPOPT_STATUS",
     "nlp_solve",
+    "CVXPY_STATUS",
+    "convex_solve",
+    "min_real_displacement",
     "open_loop_modes",
     "winding_for_gains",
 ]

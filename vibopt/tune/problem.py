@@ -23,7 +23,17 @@ Objectives (thesis 4.4.2), over the lines of the band of interest:
 * ``"peak"``: max |G_clp|;
 * ``"mode_peaks"``: the sum of the per-mode peaks of |G_clp|, each mode owning
   the lines between the geometric midpoints to its neighbours
-  (:func:`vibopt.frf.mode_peaks`).
+  (:func:`vibopt.frf.mode_peaks`);
+* ``"chatter"``: max(−Re G_clp) over the lines, with G_clp converted to
+  displacement first (a mobility or accelerance becomes a receptance, m/N;
+  a per-volt FRF becomes m/V): the chatter-free depth of cut of a
+  single-degree-of-freedom cutting model is ∝ 1/|min Re G| (Yang, Muñoa &
+  Altintas 2010), so minimising it raises the limiting depth of cut.
+
+Every evaluation also reports, for any objective, the improvement factor of
+the limiting depth of cut, min Re G / min Re G_clp over the band
+(:func:`min_real_displacement`; per configuration, and the smallest over
+the configurations).
 
 Constraints (thesis 4.4.3), each optional, each the maximum over the lines of
 its band: ``max_sensitivity`` (|S| = |1/(1+L)|), ``max_cosensitivity``
@@ -48,7 +58,7 @@ from scipy import signal as _signal
 
 from .._validate import freq_grid, frozen
 from ..controllers import Controller, DVFController
-from ..errors import FileFormatError, InputError
+from ..errors import FileFormatError, InputError, UnitError
 from ..frf import FRF, find_peaks, mode_peaks
 from ..predict import Predictor
 from ..stability import nyquist_check
@@ -61,10 +71,11 @@ __all__ = [
     "Constraint",
     "Parameter",
     "TuningProblem",
+    "min_real_displacement",
     "open_loop_modes",
 ]
 
-ObjectiveKind = Literal["area", "peak", "mode_peaks"]
+ObjectiveKind = Literal["area", "peak", "mode_peaks", "chatter"]
 Aggregate = Literal["worst", "mean"]
 Scale = Literal["linear", "log"]
 
@@ -74,6 +85,7 @@ OBJECTIVES: Mapping[str, str] = MappingProxyType(
         "area": "area under |G_clp| over the band (unit x Hz)",
         "peak": "largest |G_clp| in the band",
         "mode_peaks": "sum of the per-mode peaks of |G_clp| in the band",
+        "chatter": "most negative real part of G_clp as receptance, max(-Re G_clp) (m/N)",
     }
 )
 #: Constraint names (the keys of ``[tuning.constraints]``) and the bounded quantity.
@@ -374,6 +386,61 @@ def open_loop_modes(
     return frozen(band.freq_hz[idx[prom > _NOISE_PROMINENCE * sigma]].copy())
 
 
+def min_real_displacement(frf: FRF, band_hz: tuple[float, float]) -> float:
+    """The most negative real part of an FRF in a band, after conversion to displacement.
+
+    Parameters
+    ----------
+    frf : FRF
+        Single-channel motion FRF: receptance, mobility or accelerance, per
+        newton or per volt.
+    band_hz : (float, float)
+        Band (lo, hi) in Hz; the lines ``lo <= f <= hi`` count.
+
+    Returns
+    -------
+    float
+        min Re G over the band's lines in m/N (m/V for a per-volt FRF); NaN
+        when the FRF is not a motion FRF (unit ``"unknown"``, ``"1"``,
+        ``"N/V"``) or no line lies in the band.
+
+    Notes
+    -----
+    Mobility is divided by jω and accelerance by −ω² first
+    (:meth:`vibopt.frf.FRF.to_displacement`). For a single-degree-of-freedom
+    cutting model the chatter-free depth of cut is b_lim = −1/(2 K_f min Re G)
+    (Yang, Muñoa & Altintas 2010), so min Re G of the open loop divided by
+    that of the closed loop is the factor by which a controller raises b_lim.
+
+    Examples
+    --------
+    One mode G = 1/(k − m x² + j c x) over x (here the line frequency), with
+    k = 100, m = 1, c = 1, so ζ = c/(2√(km)) = 0.05 and, by hand,
+    min Re G = −1 / (4 k ζ (1 + ζ)).
+
+    >>> f = np.linspace(1.0, 20.0, 19001)
+    >>> h = FRF(f, 1.0 / (100.0 - f**2 + 1j * f), unit="m/N")
+    >>> round(min_real_displacement(h, (5.0, 20.0)), 5), round(-1 / (4 * 100 * 0.05 * 1.05), 5)
+    (-0.04762, -0.04762)
+    """
+    try:
+        disp = frf.to_displacement()
+    except UnitError:
+        return math.nan
+    re = disp.resp.real[_band_slice(disp.freq_hz, band_hz)]
+    return float(np.min(re)) if re.size else math.nan
+
+
+def _depth_of_cut_improvement(
+    open_loop: FRF, closed_loop: FRF, band_hz: tuple[float, float]
+) -> float:
+    """min Re G / min Re G_clp: inf when the closed loop has no negative real part in the band."""
+    ol, cl = (min_real_displacement(g, band_hz) for g in (open_loop, closed_loop))
+    if not ol < 0.0:
+        return math.nan
+    return ol / cl if cl < 0.0 else math.inf
+
+
 # --------------------------------------------------------------------------- the problem
 @dataclass(frozen=True, slots=True, eq=False)
 class TuningProblem:
@@ -394,8 +461,10 @@ class TuningProblem:
     band_hz : (float, float)
         Band of interest (lo, hi) in Hz, inside the measured range, holding
         at least three lines.
-    objective : {"area", "peak", "mode_peaks"}, optional
-        Default ``"area"`` (thesis 4.4.2). See the module docstring.
+    objective : {"area", "peak", "mode_peaks", "chatter"}, optional
+        Default ``"area"`` (thesis 4.4.2). See the module docstring;
+        ``"chatter"`` needs a motion FRF (it is computed on the receptance:
+        mobility and accelerance are converted first).
     constraints : sequence of Constraint or mapping, optional
         Or a ``[tuning.constraints]``-style mapping kind → bound. Default none.
     aggregate : {"worst", "mean"}, optional
@@ -474,6 +543,13 @@ class TuningProblem:
         band = self._inside("band_hz", _band("band_hz", self.band_hz), min_lines=3)
         object.__setattr__(self, "band_hz", band)
         _choice("objective", self.objective, OBJECTIVES)
+        if self.objective == "chatter" and math.isnan(
+            min_real_displacement(self.predictors[0].open_loop, self.band_hz)
+        ):
+            raise InputError(
+                "objective 'chatter' needs a motion FRF (m/N, m/s/N, m/s^2/N or per volt), got "
+                f"unit {self.predictors[0].open_loop.unit!r}; set the FRFs' unit or use 'area'"
+            )
         _choice("aggregate", self.aggregate, AGGREGATES)
         _choice("low_end", self.low_end, _LOW_ENDS)
         _choice("high_end", self.high_end, _HIGH_ENDS)
@@ -800,13 +876,22 @@ class TuningProblem:
         ----------
         mag : array_like of float, shape (n_band,)
             |G_clp| (or |G| for the open loop) on ``freq_hz[band_index]``.
+            For the ``"chatter"`` objective: the complex G_clp (or G) in the
+            FRF's unit instead, converted here to displacement.
         config : int, optional
             Configuration index (its modes for ``"mode_peaks"``). Default 0.
 
         Returns
         -------
         float
-            In the FRF's unit × Hz for ``"area"``, the FRF's unit otherwise.
+            In the FRF's unit × Hz for ``"area"``, the FRF's unit otherwise
+            (m/N, or m/V per volt, for ``"chatter"``).
+
+        Raises
+        ------
+        InputError
+            For ``"chatter"`` with a real magnitude (it needs the complex
+            response).
 
         Examples
         --------
@@ -817,6 +902,8 @@ class TuningProblem:
         130.0
         """
         f = self.freq_hz[self.band_index]
+        if self.objective == "chatter":
+            return self._chatter_of(f, mag)
         m = np.asarray(mag, dtype=np.float64)
         if self.objective == "area":
             return float(np.trapezoid(m, f))
@@ -824,6 +911,16 @@ class TuningProblem:
             return float(np.max(m))
         frf = FRF(f, m)
         return float(np.sum(mode_peaks(frf, self.mode_hz[config], band_hz=self.band_hz)[1]))
+
+    def _chatter_of(self, f: NDArray[np.float64], resp: ArrayLike) -> float:
+        values = np.asarray(resp)
+        if values.dtype.kind != "c":
+            raise InputError(
+                "objective 'chatter' needs the complex response G_clp on the band's lines, not "
+                "a magnitude; this solver does not support 'chatter' (use vibopt.tune.convex)"
+            )
+        unit = self.predictors[0].open_loop.unit
+        return -min_real_displacement(FRF(f, values, unit=unit), self.band_hz)
 
     def combine(self, values: ArrayLike) -> float:
         """Aggregate per-configuration objectives (worst = max, or mean).
@@ -920,6 +1017,7 @@ class TuningProblem:
                 f"{type(controller).__name__}"
             )
         per = tuple(self._evaluate_config(i, controller) for i in range(len(self.predictors)))
+        doc = [e.depth_of_cut_improvement for e in per]
         values = {c.kind: max(e.constraint_values[c.kind] for e in per) for c in self.constraints}
         margins = {c.kind: c.bound - values[c.kind] for c in self.constraints}
         rel = {c.kind: values[c.kind] / c.bound - 1.0 for c in self.constraints}
@@ -945,6 +1043,7 @@ class TuningProblem:
             binding=binding,
             violation=violation,
             configurations=per,
+            depth_of_cut_improvement=float(np.nan if np.isnan(doc).any() else np.min(doc)),
         )
 
     def _evaluate_config(self, i: int, controller: Controller) -> ConfigurationEvaluation:
@@ -970,15 +1069,19 @@ class TuningProblem:
             else:
                 values[c.kind] = float(np.max(g_cl.mag[_band_slice(self.freq_hz, c.band_hz)]))
         peaks = self._mode_peaks(i, g_cl)
+        chatter = self.objective == "chatter"
         return ConfigurationEvaluation(
             name=self.configuration_names[i],
-            objective=self.objective_of(g_cl.mag[band], i),
-            open_loop_objective=self.objective_of(pred.open_loop.mag[band], i),
+            objective=self.objective_of((g_cl.resp if chatter else g_cl.mag)[band], i),
+            open_loop_objective=self.objective_of(
+                (pred.open_loop.resp if chatter else pred.open_loop.mag)[band], i
+            ),
             constraint_values=MappingProxyType(values),
             max_sensitivity=float(np.max(sens)),
             max_cosensitivity=float(np.max(cosens)),
             certificate=cert,
             responses=resp,
+            depth_of_cut_improvement=_depth_of_cut_improvement(pred.open_loop, g_cl, self.band_hz),
             **peaks,
         )
 

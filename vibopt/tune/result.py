@@ -99,6 +99,14 @@ class ConfigurationEvaluation:
         Closed-loop minus open-loop peak frequency per mode (Hz).
     responses : LoopResponses
         The predicted L, S, T, K, effort and G_clp on the measured lines.
+    depth_of_cut_improvement : float
+        Improvement factor of the limiting depth of cut: min Re G /
+        min Re G_clp over the band, both as displacement (a mobility or
+        accelerance is converted to receptance first); the
+        factor by which the chatter-free depth of cut of a
+        single-degree-of-freedom cutting model grows (Yang, Muñoa & Altintas
+        2010). > 1 is better; inf when G_clp has no negative real part in the
+        band; NaN when G has none or the FRF is not a motion FRF.
 
     Examples
     --------
@@ -124,6 +132,7 @@ class ConfigurationEvaluation:
     mode_reduction_pct: NDArray[np.float64]
     mode_shift_hz: NDArray[np.float64]
     responses: LoopResponses
+    depth_of_cut_improvement: float = math.nan
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -153,6 +162,10 @@ class Evaluation:
         That largest relative violation (0 when every constraint holds).
     configurations : tuple of ConfigurationEvaluation
         Per configuration, in the problem's order.
+    depth_of_cut_improvement : float
+        The smallest over the configurations of
+        :attr:`ConfigurationEvaluation.depth_of_cut_improvement` (NaN when
+        one is NaN).
 
     Examples
     --------
@@ -176,6 +189,7 @@ class Evaluation:
     binding: str | None
     violation: float
     configurations: tuple[ConfigurationEvaluation, ...]
+    depth_of_cut_improvement: float = math.nan
 
     @property
     def certificates(self) -> tuple[NyquistCertificate, ...]:
@@ -213,7 +227,8 @@ class TuningResult:
         The objective of that controller and of the open loop (K = 0),
         aggregated over configurations; NaN when FAILED.
     objective_kind : str
-        ``"area"`` (unit × Hz), ``"peak"`` or ``"mode_peaks"`` (unit).
+        ``"area"`` (unit × Hz), ``"peak"`` or ``"mode_peaks"`` (unit), or
+        ``"chatter"`` (max −Re G_clp as receptance, m/N).
     band_hz : (float, float)
         Band of interest in Hz.
     configuration_names : tuple of str
@@ -245,6 +260,10 @@ class TuningResult:
     evaluation : Evaluation or None
         The full evaluation of the reported controller (per-configuration
         responses, certificates, mode peaks); None when FAILED.
+    depth_of_cut_improvement : float
+        Improvement factor of the limiting depth of cut, min Re G /
+        min Re G_clp in the band as receptance, of the reported controller:
+        :attr:`Evaluation.depth_of_cut_improvement` (NaN when FAILED).
 
     Examples
     --------
@@ -255,7 +274,7 @@ class TuningResult:
     >>> res.ok, res.controller is not None, len(res.mode_reduction_pct)
     (True, True, 4)
     >>> sorted(res.to_json())[:4]
-    ['band_hz', 'max_cosensitivity', 'max_sensitivity', 'mode_reduction_pct']
+    ['band_hz', 'depth_of_cut_improvement', 'max_cosensitivity', 'max_sensitivity']
     """
 
     solver: str
@@ -284,6 +303,7 @@ class TuningResult:
     stats: Mapping[str, Any]
     message: str
     evaluation: Evaluation | None
+    depth_of_cut_improvement: float = math.nan
 
     @classmethod
     def from_evaluation(
@@ -377,6 +397,7 @@ class TuningResult:
             mode_hz=tuple(tuple(map(float, c.mode_hz)) for c in per),
             mode_reduction_pct=tuple(tuple(map(float, c.mode_reduction_pct)) for c in per),
             mode_shift_hz=tuple(tuple(map(float, c.mode_shift_hz)) for c in per),
+            depth_of_cut_improvement=evaluation.depth_of_cut_improvement,
             **common,
         )
 
@@ -451,7 +472,11 @@ class TuningResult:
             ``band_hz`` ([lo, hi]), ``objective_kind``,
             ``open_loop_objective``, ``n_candidates``, ``seconds``; then any
             of :data:`SOLVER_JSON_KEYS` the solver put in `stats` (none for
-            the grid). Non-finite numbers become None.
+            the grid), and ``depth_of_cut_improvement`` (min Re G_ol / min Re
+            G_clp, worst configuration; the chatter-free depth of cut of a
+            single-degree-of-freedom model grows by this factor; null when the
+            closed loop has no negative real part in the band or the FRF is not
+            a motion FRF). Non-finite numbers become None.
         """
         out = {
             "solver": self.solver,
@@ -469,4 +494,5 @@ class TuningResult:
             "seconds": float(self.seconds),
         }
         extra = {key: self.stats[key] for key in SOLVER_JSON_KEYS if key in self.stats}
+        extra["depth_of_cut_improvement"] = _finite_or_none(self.depth_of_cut_improvement)
         return {**{key: out[key] for key in JSON_KEYS}, **extra}
