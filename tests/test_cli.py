@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -72,7 +73,7 @@ def test_bad_csv_is_refused_with_one_line_and_no_traceback(tmp_path, capsys, tex
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and "Traceback" not in err
     assert "bad.csv" in err
-    assert __import__("re").search(match, err, flags=__import__("re").IGNORECASE)
+    assert re.search(match, err, flags=re.IGNORECASE)
 
 
 def test_unknown_problem_and_missing_file_exit_2(tmp_path, capsys):
@@ -100,10 +101,15 @@ def test_demo_runs_and_writes_its_report(tmp_path):
         capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "demo" / "bode_tuned.png").stat().st_size > 10_000
+    for name in ["prediction_vs_measurement.png", "controllers_compared.png"]:
+        assert (tmp_path / "demo" / name).stat().st_size > 10_000
     tuned = read_controller(tmp_path / "demo" / "tuned_controller.toml")
-    # the tuned controller damps both flexure modes, by the prediction the demo printed
-    rows = [line.split() for line in proc.stdout.splitlines() if line.strip().startswith(("1 ", "2 "))]
-    reductions = [float(r[5]) for r in rows]
-    assert len(reductions) == 2 and min(reductions) > 30.0, proc.stdout
-    assert tuned.gain < 0 and "Nyquist: stable" in proc.stdout
+    assert tuned.gain < 0
+    # the summary's rows: closed loops measured on the rig; the tuned DVF damps both flexure modes
+    rows = {line.strip().split("  ")[0]: [float(x) for x in re.findall(r"\[\s*(-?[\d.]+) %\]", line)]
+            for line in proc.stdout.splitlines() if "%]" in line}
+    assert min(rows["DVF (tuned)"]) > 40.0, proc.stdout
+    assert min(rows["H2"]) > 40.0, proc.stdout  # thesis Table 7-2: H2 damps both modes (80 %, 63 %)
+    # prediction against the rig measurement (Figure 7-6): a few per cent at most over the band
+    err = float(re.search(r"prediction error over the band ([\d.]+) % rms", proc.stdout).group(1))
+    assert err < 5.0, proc.stdout

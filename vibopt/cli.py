@@ -23,6 +23,7 @@ from .errors import InputError, VibOptError
 from .fit.command import register as _register_fit
 from .frf import FRF, find_peaks
 from .robust.command import register as _register_synth
+from .tables import register as _register_tables
 
 __all__ = ["main"]
 
@@ -294,6 +295,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     _register_fit(sub)
     _register_synth(sub)
+    _register_tables(sub)
 
     p = sub.add_parser("demo", help="run the main job on a built-in problem and write a report folder")
     p.add_argument("--problem", default="flexure", help="problem name (default flexure)")

@@ -1,29 +1,58 @@
-"""``vibopt demo``: the main job on a built-in problem, end to end, with a report folder.
+"""``vibopt demo``: the commissioning job end to end on the virtual rig, with a report folder.
 
-The demo takes a thesis problem (synthetic measurements from the thesis's own
-model, see ``problems/``) through the commissioning engineer's job: the two
-measurements, the model-free prediction (thesis 4.5–4.6), the tuned DVF
-controller (4.4: the thesis's grid search, and the same problem as an NLP), its
-certificate, and — because a problem carries its true
-model — the closed loop that controller really gives, beside the prediction.
-It computes every number it prints and writes the files and figures it names.
+The demo does what the thesis's experiments did, in software (thesis 4.5, 7.3):
+it measures the open loop and the closed loop with a safe initial controller
+on the virtual rig of a built-in problem, tunes the DVF controller on the
+model-free prediction (4.5–4.6; grid search and NLP), applies it on the rig and
+measures again (prediction against measurement, Figure 7-6), fits a modal
+model to the measured open loop (chapter 5), synthesises H2 and H∞
+controllers from it (chapter 7), reduces them to the model's order,
+discretises them at the controller rate, applies them on the rig, and prints a
+Table 7-2-style summary. Every number it prints is computed here.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from .controllers import write_controller
-from .frf import FRF
+from .controllers import Controller, write_controller
+from .errors import InputError
+from .fit import fit_modal
+from .frf import FRF, find_peaks, mode_peaks
 from .io import write_csv
-from .problems import export_problem, load_problem
+from .modal import ModalModel
+from .predict import Predictor
+from .problems import Problem, export_problem, load_problem
 from .report import bode_figure, save_figure
+from .rig import VirtualRig, compare_prediction
+from .robust.design import design_controller
+from .signals import Chirp
 from .tune import TuningProblem, grid_search, nlp_solve
 
 __all__ = ["run_demo"]
+
+#: Accelerometer noise of the virtual rig, m/s² rms per sample.
+SENSOR_NOISE_RMS = 0.01
+#: Chirp period (frequency resolution 1/period) and number of periods (the first settles the loop).
+CHIRP_PERIOD_S = 10.0
+CHIRP_PERIODS = 3
+#: Controller rate for problems that do not state one (the thesis's 4 kHz).
+DEFAULT_SAMPLE_RATE_HZ = 4000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class _Row:
+    """One line of the summary: a controller and the closed loop measured on the rig with it."""
+
+    name: str
+    measured: FRF
+    controller: Controller | None = None
+    note: str = ""
 
 
 def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[str], None] = print) -> int:
@@ -36,97 +65,180 @@ def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[st
     out_dir : Path
         Output folder; created if absent. Files of an earlier demo in it are replaced.
     echo : callable, optional
-        Receives each line of the summary (``print`` on the command line).
+        Receives each line of progress and of the summary (``print`` on the command line).
 
     Returns
     -------
     int
-        0 when every step succeeded, 3 when the tuner found no certified controller.
+        0 when every step succeeded, 3 when no certified DVF controller was found.
     """
+    start = time.perf_counter()
     problem = load_problem(problem_name)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cfg = problem.configurations[0]
-    g_ol = cfg.open_loop
-    noise = f"SNR {problem.snr_db:g} dB" if problem.snr_db is not None else "noise-free"
     echo(f"vibopt demo: problem {problem.name!r} — {problem.description}")
+    rig, chirp = _rig(problem)
+    measured = _measure_initial(problem, rig, chirp, echo)
+    tuning = TuningProblem.from_problem(measured)
+    result = _tune(tuning, echo)
+    if not result.ok:
+        echo(f"   no certified DVF controller ({result.status.value}): {result.message}")
+        return 3
+    cfg = measured.configurations[0]
+    per = result.evaluation.configurations[0]
+    dvf_rig = rig.measure(chirp, controller=result.controller, seed=3).frf
+    check = compare_prediction(per.responses.g_cl, dvf_rig, band_hz=result.band_hz)
     echo(
-        f"1. measurements: open loop and closed loop with K0 ({_describe(problem.initial_controller.params)}); "
-        f"{g_ol.n_freq} lines, {g_ol.freq_hz[0]:g}–{g_ol.freq_hz[-1]:g} Hz, {g_ol.unit}, {noise}, "
-        f"{len(problem.configurations)} configuration(s)"
+        f"4. applied the tuned DVF on the rig and measured: prediction error over the band "
+        f"{100 * check.rms_mag_error:.2f} % rms ({100 * check.max_mag_error:.2f} % max) in magnitude, "
+        f"{check.rms_phase_error_deg:.2f} deg rms in phase (Figure 7-6)"
     )
-    tuning = TuningProblem.from_problem(problem)
-    echo("2. tuning the DVF controller on the prediction (4.5–4.6), certified by Nyquist:")
+    rows = [
+        _Row("open loop", cfg.open_loop),
+        _Row("K0 (initial)", cfg.closed_loop_initial, measured.initial_controller),
+        _Row("DVF (tuned)", dvf_rig, result.controller),
+    ]
+    rows += _model_based(measured, rig, chirp, result.band_hz, echo)
+    echo(f"7. summary (Table 7-2 style), closed loops measured on the rig, band {_band(result.band_hz)}:")
+    predictor = Predictor.from_measurements(cfg.open_loop, cfg.closed_loop_initial, measured.initial_controller)
+    _summary(rows, per.mode_hz, result.band_hz, predictor, echo)
+    written = _write_outputs(measured, result, rows, out_dir)
+    echo("8. wrote " + ", ".join(str(p) for p in written))
+    echo(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _rig(problem: Problem) -> tuple[VirtualRig, Chirp]:
+    rate = problem.sample_rate_hz or DEFAULT_SAMPLE_RATE_HZ
+    rig = VirtualRig.from_problem(problem, sample_rate_hz=rate, sensor_noise_rms=SENSOR_NOISE_RMS)
+    f = problem.open_loop.freq_hz
+    chirp = Chirp((f[0], f[-1]), CHIRP_PERIOD_S, rate, n_periods=CHIRP_PERIODS)
+    return rig, chirp
+
+
+def _measure_initial(problem: Problem, rig: VirtualRig, chirp: Chirp, echo: Callable[[str], None]) -> Problem:
+    """Measure the open loop and the closed loop with K0 on the rig; return the problem with them."""
+    k0 = problem.initial_controller
+    g_ol = rig.measure(chirp, seed=1).frf
+    g_cl0 = rig.measure(chirp, controller=k0, seed=2).frf
+    echo(
+        f"1. measured on the virtual rig ({rig.sample_rate_hz:g} Hz controller rate, accelerometer noise "
+        f"{SENSOR_NOISE_RMS:g} m/s² rms, {CHIRP_PERIODS} × {CHIRP_PERIOD_S:g} s chirp): open loop and closed loop "
+        f"with K0 ({_describe(k0.params)}); {g_ol.n_freq} lines, {g_ol.freq_hz[0]:g}–{g_ol.freq_hz[-1]:g} Hz, "
+        f"{g_ol.unit}"
+    )
+    cfg = problem.configurations[0]
+    cfg = dataclasses.replace(
+        cfg, open_loop=g_ol, closed_loop_initial=g_cl0, actuator=cfg.actuator.interpolate(g_ol.freq_hz)
+    )
+    return dataclasses.replace(problem, configurations=(cfg,), snr_db=None)
+
+
+def _tune(tuning: TuningProblem, echo: Callable[[str], None]):
+    echo("2. tuning the DVF controller on the model-free prediction (4.5–4.6), certified by Nyquist:")
     grid = grid_search(tuning)
     echo(
         f"   grid search (thesis 4.4, Figure 4-5): {grid.n_candidates} candidates, {grid.seconds:.2f} s, "
-        f"status {grid.status.value}, area {grid.objective:.5g}"
+        f"{grid.status.value}, area {grid.objective:.5g}"
     )
     result = nlp_solve(tuning)
     echo(
         f"   NLP (CasADi/IPOPT): {result.stats.get('n_starts')} starts, {result.stats.get('iterations')} "
-        f"iterations, {result.seconds:.2f} s, status {result.status.value}, area {result.objective:.5g}"
+        f"iterations, {result.seconds:.2f} s, {result.status.value}, area {result.objective:.5g}"
     )
-    if not result.ok:
-        echo(f"   no certified controller: {result.message}")
-        return 3
-    echo(f"3. tuned controller: {_describe(result.params)}")
+    if result.ok:
+        echo(
+            f"3. tuned DVF: {_describe(result.params)}; max |S| {result.max_sensitivity:.2f}, "
+            f"max |T| {result.max_cosensitivity:.2f}, Nyquist " + ("stable" if result.stable else "NOT stable")
+        )
+    return result
+
+
+def _fourth_order(frf: FRF, mode_hz, band_hz, echo: Callable[[str], None]) -> ModalModel:
+    """Fit the measured open loop and keep the selected modes (the thesis's 4th-order flexure model, 7.3.2)."""
+    peaks = np.sort(find_peaks(frf.band(*band_hz), len(mode_hz)))
+    fit = fit_modal(frf, peaks_hz=peaks, band_hz=band_hz)
+    m, n = fit.model, fit.n_selected
+    model = ModalModel(m.fn_hz[:n], m.zeta[:n], m.alpha[:n], m.beta[:n], unit=m.unit, label="fitted modes")
     echo(
-        f"   area objective {result.objective:.4g} (open loop {result.open_loop_objective:.4g}, "
-        f"{result.objective_kind} over {result.band_hz[0]:g}–{result.band_hz[1]:g} Hz); max |S| "
-        f"{result.max_sensitivity:.2f}, max |T| {result.max_cosensitivity:.2f}; Nyquist: "
-        + ("stable" if result.stable else "NOT stable")
+        f"5. fitted the measured open loop (chapter 5) at peaks {', '.join(f'{p:.2f}' for p in peaks)} Hz: "
+        + ", ".join(f"{f:.2f} Hz / ζ {z:.4f}" for f, z in zip(model.fn_hz, model.zeta))
+        + f"; RMS error {fit.final.rms_error:.3g} {frf.unit}; kept the {2 * n}-state model of the selected modes"
     )
-    _mode_table(result, cfg, echo)
-    written = _write_outputs(problem, result, out_dir)
-    echo("5. wrote " + ", ".join(str(p) for p in written))
-    return 0
+    return model
 
 
-def _mode_table(result, cfg, echo: Callable[[str], None]) -> None:
-    """Per-mode peaks, as thesis Table 7-2, and the prediction against the model's true closed loop."""
-    per = result.evaluation.configurations[0]
-    echo("4. per mode (Table 7-2 style), predicted from the measurements:")
-    echo("   mode   f_open[Hz]   |G| open    f_tuned[Hz]  |G| tuned   reduction   shift[Hz]")
-    for k in range(per.mode_hz.size):
-        echo(
-            f"   {k + 1:>4}  {per.mode_hz[k]:>10.2f}  {per.open_loop_peak[k]:>10.4g}  "
-            f"{per.closed_loop_peak_hz[k]:>11.2f}  {per.closed_loop_peak[k]:>10.4g}  "
-            f"{per.mode_reduction_pct[k]:>8.1f} %  {per.mode_shift_hz[k]:>+9.2f}"
+def _model_based(problem: Problem, rig: VirtualRig, chirp: Chirp, band_hz, echo) -> list[_Row]:
+    """Fit, synthesise H2 and H∞, reduce, discretise, apply on the rig: one summary row each."""
+    cfg = problem.configurations[0]
+    modes = problem.configurations[0].model.fn_hz
+    model = _fourth_order(cfg.open_loop, modes[(modes >= band_hz[0]) & (modes <= band_hz[1])], band_hz, echo)
+    fitted = dataclasses.replace(problem, configurations=(dataclasses.replace(cfg, model=model, actuator_path=model),))
+    rows = []
+    for method, name in (("h2", "H2"), ("hinf", "H∞")):
+        try:
+            rep = design_controller(
+                fitted, method=method, order=model.n_states, sample_rate_hz=rig.sample_rate_hz, control_rise=10.0
+            )
+        except InputError as exc:
+            echo(f"6. {name}: synthesis refused: {exc}")
+            continue
+        certified = "certified stable on the measured FRF" if rep.stable else (
+            f"not certified on the measured FRF ({rep.certificate.reason})"
         )
-    effort = np.abs(per.responses.effort).max()
-    echo(f"   max controller effort |K S| {effort:.4g} V per m/s")
-    if cfg.model is not None:
-        true = cfg.closed_loop(result.controller)
-        lo, hi = result.band_hz
-        sel = (true.freq_hz >= lo) & (true.freq_hz <= hi)
-        pred = per.responses.g_cl.resp[sel]
-        err_mag = np.abs(np.abs(pred) / np.abs(true.resp[sel]) - 1.0)
-        err_deg = np.degrees(np.abs(np.angle(pred / true.resp[sel])))
+        measured = rig.measure(chirp, controller=rep.controller, seed=4).frf
         echo(
-            f"   prediction vs the model's true closed loop over the band: magnitude error "
-            f"rms {100 * np.sqrt(np.mean(err_mag**2)):.2f} % (max {100 * err_mag.max():.2f} %), "
-            f"phase error rms {np.sqrt(np.mean(err_deg**2)):.2f} deg"
+            f"6. {name}: γ {rep.synthesis.gamma:.4g} ({rep.synthesis.route}), reduced to {rep.order} states, "
+            f"Tustin at {rep.sample_rate_hz:g} Hz; {certified}; applied on the rig: stable (closed-loop poles)"
         )
+        rows.append(_Row(name, measured, rep.controller, "" if rep.stable else "*"))
+    return rows
 
 
-def _write_outputs(problem, result, out_dir: Path) -> list[Path]:
+def _summary(rows: list[_Row], mode_hz, band_hz, predictor: Predictor, echo: Callable[[str], None]) -> None:
+    """Per-mode peaks of the rig-measured closed loops; max |S| and |K S| predicted over the band."""
+    _, before = mode_peaks(rows[0].measured, mode_hz, band_hz=band_hz)
+    in_band = (predictor.freq_hz >= band_hz[0]) & (predictor.freq_hz <= band_hz[1])
+    head = "".join(f"mode {k + 1}: |G| [reduction] (f Hz)     " for k in range(len(mode_hz)))
+    echo(f"   {'controller':<14} {head}max |S|  max |K S| [V/(m/s)]")
+    for row in rows:
+        hz, mag = mode_peaks(row.measured, mode_hz, band_hz=band_hz)
+        cells = "".join(f"{m:>10.4g} [{100 * (1 - m / b):>5.1f} %] ({h:>6.2f})   " for m, b, h in zip(mag, before, hz))
+        extra = ""
+        if row.controller is not None:
+            r = predictor.predict(row.controller)
+            extra = f"{np.abs(r.sens[in_band]).max():>7.2f}{row.note or ' '} {np.abs(r.effort[in_band]).max():>9.4g}"
+        echo(f"   {row.name:<14} {cells}{extra}")
+    echo("   |G| and f: peaks of the closed loops measured on the rig; max |S|, |K S|: predicted (4.5) over the band")
+    if any(row.note for row in rows):
+        echo("   * not certified by Nyquist on the measured FRFs (see step 6); stable on the rig")
+
+
+def _write_outputs(problem: Problem, result, rows: list[_Row], out_dir: Path) -> list[Path]:
     cfg = problem.configurations[0]
     per = result.evaluation.configurations[0]
     paths = [export_problem(problem, out_dir / "problem", overwrite=True)]
     ctrl = out_dir / "tuned_controller.toml"
     write_controller(result.controller, ctrl)
-    predicted = FRF(cfg.open_loop.freq_hz, per.responses.g_cl.resp, unit=cfg.open_loop.unit)
-    write_csv(predicted, out_dir / "predicted_closed_loop.csv")
-    frfs = [cfg.open_loop, cfg.closed_loop_initial, predicted]
-    labels = ["open loop (measured)", "closed loop with K0 (measured)", "tuned, predicted (4.5)"]
-    if cfg.model is not None:
-        frfs.append(cfg.closed_loop(result.controller))
-        labels.append("tuned, true closed loop (model)")
-    fig = bode_figure(frfs, labels=labels, title=f"{problem.name}: open loop and tuned DVF closed loop")
-    png = save_figure(fig, out_dir / "bode_tuned.png")
-    return paths + [ctrl, out_dir / "predicted_closed_loop.csv", png]
+    csv = out_dir / "predicted_closed_loop.csv"
+    write_csv(FRF(cfg.open_loop.freq_hz, per.responses.g_cl.resp, unit=cfg.open_loop.unit), csv)
+    fig = bode_figure(
+        [cfg.open_loop, per.responses.g_cl, rows[2].measured],
+        labels=["open loop (rig)", "tuned DVF, predicted (4.5)", "tuned DVF, measured (rig)"],
+        title=f"{problem.name}: prediction against measurement (Figure 7-6)",
+    )
+    figures = [save_figure(fig, out_dir / "prediction_vs_measurement.png")]
+    fig = bode_figure(
+        [row.measured for row in rows], labels=[row.name for row in rows],
+        title=f"{problem.name}: closed loops measured on the rig (Figure 7-7)",
+    )
+    figures.append(save_figure(fig, out_dir / "controllers_compared.png"))
+    return paths + [ctrl, csv] + figures
+
+
+def _band(band_hz) -> str:
+    return f"{band_hz[0]:g}–{band_hz[1]:g} Hz"
 
 
 def _describe(params) -> str:
-    return ", ".join(f"{k} = {v:g}" for k, v in params.items())
+    return ", ".join(f"{k} = {v:.4g}" for k, v in params.items())

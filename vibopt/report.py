@@ -1,23 +1,95 @@
-"""Figures drawn from vibopt's values (matplotlib, Agg backend, no new numbers computed).
+"""Figures and a self-contained HTML report drawn from vibopt's values (matplotlib, no pyplot).
 
-Figure functions take values (FRFs, results) and return the matplotlib
-``Figure``; :func:`save_figure` writes it atomically.
+Each figure function takes values (FRFs and results) and returns a
+``matplotlib.figure.Figure``; it draws what the values contain and computes no
+new results (the only arithmetic is what drawing needs: magnitudes, phases,
+the difference of two drawn curves). :func:`save_figure` writes a PNG
+atomically; :func:`write_report` writes every figure a set of results allows,
+as PNGs and one HTML page with the figures embedded, into a folder that
+appears complete or not at all.
+
+Figures: :func:`bode_figure` (any FRFs), :func:`closed_loop_figure` (open,
+measured and predicted closed loop: thesis Figures 4-7, 4-9, 7-6),
+:func:`sensitivity_figure` (S and T with their bounds and the band),
+:func:`nyquist_figure` (the certified loop, −1 and the encirclement count),
+:func:`fit_figure` (fitted vs measured with magnitude and phase error: Figures
+5-5, 5-8, 5-10), :func:`stabilisation_figure` (the LSCF baseline's diagram) and
+:func:`comparison_figure` (DVF / H∞ / H2 closed loops: Figure 7-7).
 """
 
 from __future__ import annotations
 
+import base64
+import html
+import io
 import os
+import re
+import shutil
 import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
 
 from .errors import InputError
+from .fit import BaselineFit, FitResult, StabilisationDiagram
 from .frf import FRF
+from .predict import LoopResponses
+from .robust import DesignReport
+from .stability import NyquistCertificate
+from .tune import TuningResult
 
-__all__ = ["bode_figure", "save_figure"]
+__all__ = [
+    "bode_figure",
+    "closed_loop_figure",
+    "sensitivity_figure",
+    "nyquist_figure",
+    "fit_figure",
+    "stabilisation_figure",
+    "comparison_figure",
+    "report_figures",
+    "save_figure",
+    "write_report",
+]
 
 
-def bode_figure(frfs: Sequence[FRF], *, labels: Sequence[str] | None = None, title: str = ""):
+def _new_figure(n_axes: int, *, height: float = 6.0, sharex: bool = True) -> tuple[Any, list[Any]]:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, height), layout="constrained")
+    axes = fig.subplots(n_axes, 1, sharex=sharex, squeeze=False)[:, 0]
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    return fig, list(axes)
+
+
+def _phase_line(freq_hz: NDArray[np.float64], resp: NDArray[np.complex128]) -> tuple[NDArray, NDArray]:
+    """Wrapped phase in degrees with a NaN where it wraps, so no vertical jump line is drawn."""
+    phase = np.degrees(np.angle(resp))
+    jumps = np.flatnonzero(np.abs(np.diff(phase)) > 180.0) + 1
+    return np.insert(freq_hz.astype(float), jumps, np.nan), np.insert(phase, jumps, np.nan)
+
+
+def _bode_axes(ax_mag: Any, ax_ph: Any, frf: FRF, label: str | None, **style: Any) -> None:
+    (line,) = ax_mag.semilogy(frf.freq_hz, frf.mag, label=label, **style)
+    ax_ph.plot(*_phase_line(frf.freq_hz, frf.resp), color=line.get_color(), **style)
+
+
+def _label_bode(ax_mag: Any, ax_ph: Any, unit: str) -> None:
+    ax_mag.set_ylabel(f"|G| [{unit}]")
+    ax_ph.set_ylabel("phase [deg]")
+    ax_ph.set_xlabel("frequency [Hz]")
+    ax_ph.set_yticks([-180, -90, 0, 90, 180])
+
+
+def _single_channel(frf: Any, name: str) -> FRF:
+    if not isinstance(frf, FRF) or frf.resp.ndim != 1:
+        raise InputError(f"{name} must be a single-channel FRF (1-D resp), got {type(frf).__name__}")
+    return frf
+
+
+def bode_figure(frfs: Sequence[FRF], *, labels: Sequence[str] | None = None, title: str = "") -> Any:
     """Draw magnitude (log scale) and phase (degrees) of one or more FRFs.
 
     Parameters
@@ -32,16 +104,21 @@ def bode_figure(frfs: Sequence[FRF], *, labels: Sequence[str] | None = None, tit
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes: magnitude in the FRF's unit, and phase in degrees, against Hz.
+        Two axes: magnitude in the FRF's unit, and the wrapped phase in
+        degrees (broken where it wraps), against Hz; one line per FRF on each.
 
     Raises
     ------
     InputError
         If no FRF is given, the units differ or a label list has the wrong length.
-    """
-    from matplotlib.figure import Figure
 
-    frfs = list(frfs)
+    Examples
+    --------
+    >>> h = FRF([10.0, 20.0, 30.0], [1e-3, 2e-3j, -1e-3], unit="m/N")
+    >>> [len(ax.lines) for ax in bode_figure([h]).axes]
+    [1, 1]
+    """
+    frfs = [_single_channel(h, "each FRF") for h in frfs]
     if not frfs:
         raise InputError("bode_figure needs at least one FRF")
     units = {h.unit for h in frfs}
@@ -50,17 +127,10 @@ def bode_figure(frfs: Sequence[FRF], *, labels: Sequence[str] | None = None, tit
     labels = [h.label for h in frfs] if labels is None else list(labels)
     if len(labels) != len(frfs):
         raise InputError(f"got {len(labels)} labels for {len(frfs)} FRFs")
-    fig = Figure(figsize=(8, 6), layout="constrained")
-    ax_mag, ax_ph = fig.subplots(2, 1, sharex=True)
+    fig, (ax_mag, ax_ph) = _new_figure(2)
     for h, label in zip(frfs, labels):
-        ax_mag.semilogy(h.freq_hz, h.mag, label=label or None)
-        ax_ph.plot(h.freq_hz, h.phase_deg, label=label or None)
-    ax_mag.set_ylabel(f"|G| [{frfs[0].unit}]")
-    ax_ph.set_ylabel("phase [deg]")
-    ax_ph.set_xlabel("frequency [Hz]")
-    ax_ph.set_yticks([-180, -90, 0, 90, 180])
-    for ax in (ax_mag, ax_ph):
-        ax.grid(True, which="both", alpha=0.3)
+        _bode_axes(ax_mag, ax_ph, h, label or None)
+    _label_bode(ax_mag, ax_ph, frfs[0].unit)
     if any(labels):
         ax_mag.legend()
     if title:
@@ -68,16 +138,516 @@ def bode_figure(frfs: Sequence[FRF], *, labels: Sequence[str] | None = None, tit
     return fig
 
 
-def save_figure(fig, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:
-    """Write a figure as PNG atomically (temporary file, then rename) and return the path."""
+def closed_loop_figure(
+    open_loop: FRF,
+    predicted: LoopResponses,
+    *,
+    measured: FRF | None = None,
+    initial: FRF | None = None,
+    title: str = "",
+) -> Any:
+    """Draw the open loop, the predicted closed loop and, if given, the measured ones (Figures 4-7, 7-6).
+
+    Parameters
+    ----------
+    open_loop : FRF
+        Measured open-loop FRF G.
+    predicted : LoopResponses
+        The prediction of a controller (its ``g_cl`` is drawn dashed), e.g. a
+        tuning result's ``evaluation.configurations[0].responses``.
+    measured : FRF, optional
+        The closed loop measured (or simulated) with that controller.
+    initial : FRF, optional
+        The closed loop measured with the initial controller K⁰.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Magnitude and phase axes, one line per FRF drawn on each.
+
+    Raises
+    ------
+    InputError
+        If an FRF is not single-channel.
+
+    Examples
+    --------
+    >>> from vibopt.problems import load_problem
+    >>> from vibopt.tune import TuningProblem
+    >>> p = load_problem("flexure")
+    >>> tp = TuningProblem.from_problem(p)
+    >>> per = tp.evaluate(tp.controller(gain=-750.0)).configurations[0]
+    >>> fig = closed_loop_figure(p.open_loop, per.responses, initial=p.closed_loop_initial)
+    >>> [len(ax.lines) for ax in fig.axes]
+    [3, 3]
+    """
+    curves = [(_single_channel(open_loop, "open_loop"), "open loop (measured)", {})]
+    if initial is not None:
+        curves.append((_single_channel(initial, "initial"), "closed loop with K0 (measured)", {}))
+    if measured is not None:
+        curves.append((_single_channel(measured, "measured"), "closed loop (measured)", {}))
+    curves.append((predicted.g_cl, "closed loop (predicted, 4.5)", {"linestyle": "--"}))
+    fig, (ax_mag, ax_ph) = _new_figure(2)
+    for frf, label, style in curves:
+        _bode_axes(ax_mag, ax_ph, frf, label, **style)
+    _label_bode(ax_mag, ax_ph, open_loop.unit)
+    ax_mag.legend()
+    ax_mag.set_title(title or "open loop and closed loop")
+    return fig
+
+
+def sensitivity_figure(
+    responses: LoopResponses,
+    *,
+    max_sensitivity: float | None = None,
+    max_cosensitivity: float | None = None,
+    band_hz: tuple[float, float] | None = None,
+    title: str = "",
+) -> Any:
+    """Draw |S| and |T| with their bounds and the band of interest (thesis 4.4.2).
+
+    Parameters
+    ----------
+    responses : LoopResponses
+        The loop responses of one controller.
+    max_sensitivity, max_cosensitivity : float, optional
+        Bounds on |S| and |T| (drawn as horizontal lines).
+    band_hz : (float, float), optional
+        Band of interest in Hz (drawn shaded).
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis: two curves (|S|, |T|), one horizontal line per bound and
+        one shaded span for the band.
+
+    Examples
+    --------
+    >>> from vibopt.problems import load_problem
+    >>> from vibopt.tune import TuningProblem
+    >>> tp = TuningProblem.from_problem(load_problem("flexure"))
+    >>> resp = tp.evaluate(tp.controller(gain=-750.0)).configurations[0].responses
+    >>> len(sensitivity_figure(resp, max_sensitivity=3.0, band_hz=(20.0, 150.0)).axes[0].lines)
+    3
+    """
+    fig, (ax,) = _new_figure(1, height=4.0)
+    (s_line,) = ax.semilogy(responses.freq_hz, np.abs(responses.sens), label="|S|")
+    (t_line,) = ax.semilogy(responses.freq_hz, np.abs(responses.cosens), label="|T|")
+    for bound, line, name in ((max_sensitivity, s_line, "|S|"), (max_cosensitivity, t_line, "|T|")):
+        if bound is not None:
+            ax.axhline(bound, color=line.get_color(), linestyle=":", label=f"bound on {name}: {bound:g}")
+    if band_hz is not None:
+        ax.axvspan(*band_hz, color="0.85", alpha=0.5, label=f"band {band_hz[0]:g}–{band_hz[1]:g} Hz")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("magnitude [1]")
+    ax.legend()
+    ax.set_title(title or "sensitivity S and co-sensitivity T")
+    return fig
+
+
+def nyquist_figure(certificate: NyquistCertificate, *, title: str = "") -> Any:
+    """Draw the certified loop L(jω) for ω ≷ 0, the point −1 and the encirclement count (thesis 4.4.3).
+
+    Parameters
+    ----------
+    certificate : NyquistCertificate
+        A Nyquist verdict; its ``freq_hz`` / ``loop`` (the checked grid,
+        refined) are drawn.
+    title : str, optional
+        Figure title; the verdict and count are always shown.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis with three lines (ω > 0, its mirror ω < 0, and the
+        modulus-margin circle about −1) and a marker at −1.
+
+    Examples
+    --------
+    >>> from vibopt.stability import nyquist_check
+    >>> f = np.linspace(1.0, 100.0, 400)
+    >>> cert = nyquist_check(f, 0.5 / (1 + 1j * f / 10.0) ** 2)
+    >>> nyquist_figure(cert).axes[0].get_title()
+    'Nyquist: stable, 0 encirclements of −1'
+    """
+    loop = certificate.loop
+    fig, (ax,) = _new_figure(1, height=6.0)
+    ax.plot(loop.real, loop.imag, label="L(jω), ω > 0")
+    ax.plot(loop.real, -loop.imag, linestyle="--", label="ω < 0 (mirror)")
+    angle = np.linspace(0.0, 2.0 * np.pi, 181)
+    radius = certificate.min_distance
+    ax.plot(-1.0 + radius * np.cos(angle), radius * np.sin(angle), color="0.6", linestyle=":",
+            label=f"modulus margin {radius:.3g} at {certificate.min_distance_hz:.1f} Hz")  # fmt: skip
+    ax.plot([-1.0], [0.0], marker="+", markersize=14, color="red", linestyle="none", label="−1")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("Re L")
+    ax.set_ylabel("Im L")
+    ax.legend(loc="best")
+    verdict = "stable" if certificate.stable else certificate.reason
+    n = certificate.encirclements
+    head = f"Nyquist: {verdict}, {n} encirclement{'s' if n != 1 else ''} of −1"
+    ax.set_title(f"{title}: {head}" if title else head)
+    return fig
+
+
+def fit_figure(measured: FRF, fit: FitResult, *, title: str = "") -> Any:
+    """Draw the fitted vs the measured FRF with the magnitude and phase error (Figures 5-5, 5-8, 5-10).
+
+    Parameters
+    ----------
+    measured : FRF
+        The fitted measurement (drawn on the fit's band).
+    fit : FitResult
+        The fit; its ``fitted`` FRF is drawn.
+    title : str, optional
+        Figure title (default: the mode count and the final RMS error).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Four axes: magnitude (measured, fitted), phase (measured, fitted),
+        magnitude error ||G_m| − |G|| and phase error in degrees.
+
+    Raises
+    ------
+    InputError
+        If `measured` is not single-channel or does not cover the fit's lines.
+
+    Examples
+    --------
+    >>> from vibopt.fit import fit_modal
+    >>> from vibopt.modal import ModalModel
+    >>> m = ModalModel(fn_hz=[40.0], zeta=[0.02], alpha=[-500.0], beta=[0.1], unit="m/N")
+    >>> data = m.evaluate(np.linspace(20.0, 60.0, 401))
+    >>> [len(ax.lines) for ax in fit_figure(data, fit_modal(data, n_modes=1)).axes]
+    [2, 2, 1, 1]
+    """
+    data = _single_channel(measured, "measured").band(*fit.band_hz)
+    model = fit.fitted
+    if data.n_freq != model.n_freq or not np.allclose(data.freq_hz, model.freq_hz):
+        raise InputError(f"measured has {data.n_freq} lines in the fit band {fit.band_hz} Hz, the fit "
+                         f"{model.n_freq}: pass the FRF the fit was made from")  # fmt: skip
+    fig, (ax_mag, ax_ph, ax_dmag, ax_dph) = _new_figure(4, height=9.0)
+    _bode_axes(ax_mag, ax_ph, data, "measured")
+    _bode_axes(ax_mag, ax_ph, model, "fitted", linestyle="--")
+    _label_bode(ax_mag, ax_ph, data.unit)
+    ax_ph.set_xlabel("")
+    ax_dmag.semilogy(data.freq_hz, np.abs(data.mag - model.mag))
+    ax_dmag.set_ylabel(f"||G_m| − |G|| [{data.unit}]")
+    ax_dph.plot(data.freq_hz, np.degrees(np.angle(data.resp * np.conj(model.resp))))
+    ax_dph.set_ylabel("phase error [deg]")
+    ax_dph.set_xlabel("frequency [Hz]")
+    ax_mag.legend()
+    ax_mag.set_title(title or f"modal fit: {fit.n_selected} selected modes, RMS error {fit.final.rms_error:.3g}")
+    return fig
+
+
+def stabilisation_figure(diagram: StabilisationDiagram, *, frf: FRF | None = None, title: str = "") -> Any:
+    """Draw a stabilisation diagram: poles per model order, stable ones filled.
+
+    Parameters
+    ----------
+    diagram : StabilisationDiagram
+        From :func:`vibopt.fit.stabilisation_diagram` (or a baseline fit's).
+    frf : FRF, optional
+        Drawn behind the poles on a second, logarithmic axis.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis with two marker series (stable, not stable; frequency in Hz
+        against order), plus a twin axis with the FRF's magnitude when given.
+
+    Examples
+    --------
+    >>> from vibopt.fit import stabilisation_diagram
+    >>> from vibopt.modal import ModalModel
+    >>> h = ModalModel(fn_hz=[50.0], zeta=[0.02], alpha=[1e3], beta=[0.0]).evaluate(np.linspace(20.0, 80.0, 601))
+    >>> fig = stabilisation_figure(stabilisation_diagram(h, 6), frf=h)
+    >>> len(fig.axes), len(fig.axes[0].lines)
+    (2, 2)
+    """
+    fig, (ax,) = _new_figure(1, height=5.0)
+    orders = [np.full(f.size, n) for n, f in zip(diagram.orders, diagram.fn_hz)]
+    fn = np.concatenate([np.empty(0), *diagram.fn_hz])
+    order = np.concatenate([np.empty(0), *orders])
+    stable = np.concatenate([np.empty(0, dtype=bool), *diagram.stable])
+    ax.plot(fn[stable], order[stable], "o", color="C0", label="stable pole")
+    ax.plot(fn[~stable], order[~stable], "o", mfc="none", color="C1", label="new / unstable pole")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("model order")
+    if frf is not None:
+        twin = ax.twinx()
+        twin.semilogy(frf.freq_hz, frf.mag, color="0.5", linewidth=0.8)
+        twin.set_ylabel(f"|G| [{frf.unit}]")
+    ax.legend(loc="upper left")
+    ax.set_title(title or "stabilisation diagram (LSCF)")
+    return fig
+
+
+def comparison_figure(open_loop: FRF, closed_loops: Mapping[str, FRF], *, title: str = "") -> Any:
+    """Draw several controllers' closed loops over the open loop (Figure 7-7: DVF / H∞ / H2).
+
+    Parameters
+    ----------
+    open_loop : FRF
+        The open-loop FRF.
+    closed_loops : mapping of str to FRF
+        Controller name → its closed loop (predicted or measured), in the open loop's unit.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Magnitude and phase axes, one line per FRF (the open loop first).
+
+    Raises
+    ------
+    InputError
+        If no closed loop is given or the units differ.
+
+    Examples
+    --------
+    >>> g = FRF([10.0, 20.0, 30.0], [1e-3, 2e-3j, -1e-3], unit="m/N")
+    >>> fig = comparison_figure(g, {"DVF": g.with_unit("m/N"), "H2": g})
+    >>> [len(ax.lines) for ax in fig.axes]
+    [3, 3]
+    """
+    if not closed_loops:
+        raise InputError("comparison_figure needs at least one closed loop")
+    frfs = [open_loop, *closed_loops.values()]
+    labels = ["open loop", *closed_loops]
+    return bode_figure(frfs, labels=labels, title=title or "closed loop per controller")
+
+
+# --------------------------------------------------------------------------- the report
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "result"
+
+
+def _tuning_figures(name: str, result: TuningResult, open_loop: FRF | None, measured: FRF | None) -> dict[str, Any]:
+    if result.evaluation is None:
+        return {}
+    per = result.evaluation.configurations[0]
+    bounds = {k: result.constraint_values[k] + result.constraint_margins[k] for k in result.constraint_margins}
+    figs = {
+        "sensitivity": sensitivity_figure(per.responses, max_sensitivity=bounds.get("max_sensitivity"),
+                                          max_cosensitivity=bounds.get("max_cosensitivity"),
+                                          band_hz=result.band_hz, title=f"{name}: S and T"),
+        "nyquist": nyquist_figure(per.certificate, title=name),
+    }  # fmt: skip
+    if open_loop is not None:
+        figs["closed_loop"] = closed_loop_figure(open_loop, per.responses, measured=measured, title=name)
+    return figs
+
+
+def _figures_of(name: str, value: Any, open_loop: FRF | None, measured: FRF | None) -> dict[str, Any]:
+    """The figures one result allows (the closed-loop and fit figures need the open loop)."""
+    if isinstance(value, TuningResult):
+        return _tuning_figures(name, value, open_loop, measured)
+    if isinstance(value, LoopResponses):
+        figs = {"sensitivity": sensitivity_figure(value, title=f"{name}: S and T")}
+        if open_loop is not None:
+            figs["closed_loop"] = closed_loop_figure(open_loop, value, measured=measured, title=name)
+        return figs
+    if isinstance(value, (DesignReport, NyquistCertificate)):
+        cert = value.certificate if isinstance(value, DesignReport) else value
+        return {"nyquist": nyquist_figure(cert, title=name)}
+    if isinstance(value, FitResult):
+        return {} if open_loop is None else {"fit": fit_figure(open_loop, value, title=name)}
+    if isinstance(value, (BaselineFit, StabilisationDiagram)):
+        diagram = value.diagram if isinstance(value, BaselineFit) else value
+        return {"stabilisation": stabilisation_figure(diagram, frf=open_loop, title=name)}
+    raise InputError(f"result {name!r} is a {type(value).__name__}; the report draws TuningResult, LoopResponses, "
+                     "DesignReport, NyquistCertificate, FitResult, BaselineFit or StabilisationDiagram values")
+
+
+def _closed_loop_of(value: Any) -> FRF | None:
+    if isinstance(value, TuningResult) and value.evaluation is not None:
+        return value.evaluation.configurations[0].responses.g_cl
+    return value.g_cl if isinstance(value, LoopResponses) else None
+
+
+def report_figures(
+    results: Mapping[str, Any], *, open_loop: FRF | None = None, measured: Mapping[str, FRF] | None = None
+) -> dict[str, Any]:
+    """Every figure a set of results allows, by file stem.
+
+    Parameters
+    ----------
+    results : mapping of str to result
+        Name → a TuningResult (sensitivity, Nyquist and, with `open_loop`,
+        closed-loop figures), LoopResponses (e.g. a predicted H∞/H2 loop),
+        DesignReport or NyquistCertificate (Nyquist), FitResult (fit, needs
+        `open_loop`), BaselineFit or StabilisationDiagram (stabilisation).
+    open_loop : FRF, optional
+        The measured open loop the results belong to.
+    measured : mapping of str to FRF, optional
+        Result name → the closed loop measured with that controller.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        ``"<name>_<kind>"`` → figure; with two or more closed loops and
+        `open_loop`, also ``"comparison"`` (Figure 7-7).
+
+    Raises
+    ------
+    InputError
+        If a result is of a type the report does not draw.
+
+    Examples
+    --------
+    >>> from vibopt.problems import load_problem
+    >>> from vibopt.robust import design_controller
+    >>> sorted(report_figures({"H2": design_controller(load_problem("flexure"), method="h2")}))
+    ['h2_nyquist']
+    """
+    measured = dict(measured or {})
+    figures: dict[str, Any] = {}
+    closed: dict[str, FRF] = {}
+    for name, value in results.items():
+        for kind, fig in _figures_of(name, value, open_loop, measured.get(name)).items():
+            figures[f"{_slug(name)}_{kind}"] = fig
+        g_cl = _closed_loop_of(value)
+        if g_cl is not None:
+            closed[name] = g_cl
+    if open_loop is not None and len(closed) >= 2:
+        figures["comparison"] = comparison_figure(open_loop, closed)
+    return figures
+
+
+def _png_bytes(fig: Any, dpi: int) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png")
+    return buf.getvalue()
+
+
+def save_figure(fig: Any, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:
+    """Write a figure as PNG atomically (temporary file, then rename) and return the path.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : path-like
+        Target file; its folder is created if absent.
+    dpi : int, optional
+        Resolution. Default 120.
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> h = FRF([10.0, 20.0], [1e-3, 2e-3j])
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     save_figure(bode_figure([h]), Path(d) / "b.png").stat().st_size > 0
+    True
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
     os.close(fd)
     try:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        Path(tmp).write_bytes(_png_bytes(fig, dpi))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+def _html_page(title: str, images: Mapping[str, bytes]) -> str:
+    body = "\n".join(
+        f'<section><h2>{html.escape(stem)}</h2>\n<img alt="{html.escape(stem)}" '
+        f'src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}"></section>'
+        for stem, png in images.items()
+    )
+    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{html.escape(title)}</title>\n'
+            "<style>body{font-family:sans-serif;max-width:60em;margin:auto}img{max-width:100%}</style>\n"
+            f"</head>\n<body>\n<h1>{html.escape(title)}</h1>\n{body}\n</body>\n</html>\n")  # fmt: skip
+
+
+def write_report(
+    results: Mapping[str, Any],
+    out_dir: str | os.PathLike[str],
+    *,
+    open_loop: FRF | None = None,
+    measured: Mapping[str, FRF] | None = None,
+    title: str = "vibopt report",
+    dpi: int = 100,
+) -> Path:
+    """Write every figure of `results` as PNG and one self-contained ``index.html``, atomically.
+
+    Parameters
+    ----------
+    results, open_loop, measured
+        As for :func:`report_figures`.
+    out_dir : path-like
+        The report folder. It is built in a temporary folder beside it and
+        renamed into place, replacing an earlier report folder of that name.
+    title : str, optional
+        Page title.
+    dpi : int, optional
+        PNG resolution. Default 100.
+
+    Returns
+    -------
+    Path
+        `out_dir`, holding ``<stem>.png`` per figure and ``index.html`` with
+        every figure embedded as base64 (no external reference).
+
+    Raises
+    ------
+    InputError
+        If the results give no figure, a result's type is not drawn, or
+        `out_dir` exists and is not a folder.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from vibopt.problems import load_problem
+    >>> from vibopt.robust import design_controller
+    >>> rep = design_controller(load_problem("flexure"), method="h2")
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     sorted(p.name for p in write_report({"H2": rep}, Path(d) / "r").iterdir())
+    ['h2_nyquist.png', 'index.html']
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"out_dir {str(out)!r} exists and is not a folder; choose another path")
+    figures = report_figures(results, open_loop=open_loop, measured=measured)
+    if not figures:
+        raise InputError("the results give no figure (a fit needs open_loop); nothing written")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        images = {stem: _png_bytes(fig, dpi) for stem, fig in figures.items()}
+        for stem, png in images.items():
+            (tmp / f"{stem}.png").write_bytes(png)
+        (tmp / "index.html").write_text(_html_page(title, images), encoding="utf-8")
+        _swap_into_place(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def _swap_into_place(new: Path, out: Path) -> None:
+    """Rename `new` to `out`; an existing `out` is moved aside first and removed afterwards."""
+    old = None
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+        os.replace(out, old / out.name)
+    os.replace(new, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .._blas import limit_blas_threads
 from .._validate import frozen
 from ..errors import InputError
 from ..frf import FRF
@@ -232,7 +233,8 @@ def fit_lscf(
     if frf.resp.ndim != 1 or isinstance(n_modes, bool) or int(n_modes) < 1:
         raise InputError("fit_lscf needs a single-channel FRF and n_modes >= 1")
     data = frf if band_hz is None else frf.band(*band_hz)
-    diagram = stabilisation_diagram(data, max_order or 4 * int(n_modes) + 8)
+    with limit_blas_threads():  # the high-order normal equations are ill-conditioned: one summation order
+        diagram = stabilisation_diagram(data, max_order or 4 * int(n_modes) + 8)
     fn, zeta = diagram.fn_hz[-1][diagram.stable[-1]], diagram.zeta[-1][diagram.stable[-1]]
     if fn.size == 0:
         empty = ModalModel(unit=data.unit)

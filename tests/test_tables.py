@@ -1,0 +1,174 @@
+"""vibopt tables: the thesis's tables regenerated, to the tolerance each row claims with its reason.
+
+The suite runs the fast tables (5-1, 5-2, 6-4, 7-1, 7-2: about 5 s, the fits, tuning and designs shared
+in-process); 5-3 and A-1 need the production box fit (about 20 s) and are marked slow, as is the check of
+the whole docs/tables.md page. The fast check of docs/tables.md compares the fast tables' sections.
+Regenerate the page with `vibopt tables --markdown > docs/tables.md`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from vibopt.errors import InputError
+from vibopt.problems import load_reference
+from vibopt.tables import (
+    TABLE_IDS,
+    TableRow,
+    format_markdown,
+    register,
+    tables_json,
+    thesis_table,
+    thesis_tables,
+)
+
+FAST = ("5-1", "5-2", "6-4", "7-1", "7-2")
+SLOW = ("5-3", "A-1")
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "tables.md"
+CASE_OF = {"5-1": "lab_box", "5-2": "lab_box", "5-3": "production_box", "A-1": "production_box",
+           "6-4": "flexure", "7-1": "flexure", "7-2": "flexure"}  # fmt: skip
+
+
+def run_command(argv: list[str], capsys) -> tuple[int, str]:
+    parser = argparse.ArgumentParser(prog="vibopt")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    code = args.func(args)
+    return code, capsys.readouterr().out
+
+
+def tables_by_id(obj: dict) -> dict[str, dict]:
+    return {t["table"]: t for t in obj["tables"]}
+
+
+def claimed_rows_hold(table: dict) -> list[str]:
+    """Rows whose |vibopt − thesis| exceeds their tolerance, recomputed from the JSON numbers."""
+    bad = []
+    for r in table["rows"]:
+        if r["tolerance"] is None:
+            continue
+        if r["thesis"] is None or r["vibopt"] is None or abs(r["vibopt"] - r["thesis"]) > r["tolerance"]:
+            bad.append(f"{r['quantity']}: thesis {r['thesis']}, vibopt {r['vibopt']}, tol {r['tolerance']}")
+    return bad
+
+
+@pytest.fixture(scope="module")
+def fast_json() -> dict[str, dict]:
+    return tables_by_id(tables_json(thesis_tables(FAST)))
+
+
+def test_json_command_reproduces_the_fast_tables_to_their_tolerances(capsys):
+    argv = ["tables", "--json"] + [a for t in FAST for a in ("--table", t)]
+    code, out = run_command(argv, capsys)
+    tables = tables_by_id(json.loads(out))
+    assert code == 0
+    assert list(tables) == list(FAST)
+    for tid, table in tables.items():
+        assert claimed_rows_hold(table) == [], tid
+        for r in table["rows"]:
+            assert {"quantity", "thesis", "vibopt", "unit", "deviation", "tolerance"} <= set(r)
+            assert r["tolerance_reason"], f"{tid} {r['quantity']}: every row says why it is (not) claimed"
+        assert "synthetic" in table["setup"]
+
+
+def test_every_fast_table_claims_something(fast_json):
+    # a table whose rows are all "reported" would pass trivially
+    counts = {tid: sum(r["tolerance"] is not None for r in t["rows"]) for tid, t in fast_json.items()}
+    assert counts["6-4"] == 4
+    assert counts["5-2"] >= 14  # ωn and ζ of all seven selected modes, α of the isolated ones
+    assert counts["7-2"] >= 7  # magnitudes before, the thesis-DVF reductions, shifts, mode-2 magnitude
+
+
+def test_thesis_column_is_the_reference_file(fast_json):
+    for tid, table in fast_json.items():
+        ref = {r.quantity: r for r in load_reference(CASE_OF[tid])}
+        for r in table["rows"]:
+            if r["quantity"] in ref:
+                assert r["thesis"] == ref[r["quantity"]].value
+                assert r["unit"] == ref[r["quantity"]].unit
+
+
+def test_deviation_is_vibopt_minus_thesis(fast_json):
+    for table in fast_json.values():
+        for r in table["rows"]:
+            if r["thesis"] is not None and r["vibopt"] is not None:
+                assert r["deviation"] == pytest.approx(r["vibopt"] - r["thesis"], rel=1e-12, abs=1e-300)
+
+
+def test_fits_reach_the_noise_floor_and_beat_the_comparison_fit(fast_json):
+    rows = {r["quantity"]: r for r in fast_json["5-1"]["rows"]}
+    # a fit of noisy data: a little below the noise floor (it fits some noise), never far above it
+    assert 0.9 < rows["proposed fit RMS / noise floor"]["vibopt"] < 1.05
+    # the thesis found its proposed fit better than modalfit; ours beats the LSCF baseline the same way
+    assert rows["proposed / comparison RMS ratio"]["thesis"] < 1.0
+    assert rows["proposed / comparison RMS ratio"]["vibopt"] < 1.0
+
+
+def test_out_of_sample_controllers_claim_only_what_is_honest(fast_json):
+    rows = {r["quantity"]: r for r in fast_json["7-2"]["rows"]}
+    # H2: damps both modes, is certified stable, keeps max |S| under the 2 the thesis states (7.3.3)
+    assert rows["h2 mode 1 reduction"]["vibopt"] > 50.0
+    assert rows["h2 mode 2 reduction"]["vibopt"] > 50.0
+    assert rows["h2 mode 1 reduction"]["note"] == "Nyquist: stable"
+    assert rows["h2 max |S|"]["vibopt"] < rows["h2 max |S|"]["thesis"] == 2.0
+    # H∞ damps the first mode more than the second, as in the thesis (85 % vs 39 %)
+    assert rows["hinf mode 1 reduction"]["vibopt"] > rows["hinf mode 2 reduction"]["vibopt"] > 0.0
+    # the grid holds Table 7-1's DVF, so the tuned objective can only be lower or equal
+    assert rows["tuned dvf area objective"]["vibopt"] <= rows["dvf area objective (Table 7-1 settings)"]["vibopt"]
+
+
+def test_thesis_dvf_settings_are_the_ones_evaluated(fast_json):
+    rows = {r["quantity"]: r for r in fast_json["7-1"]["rows"]}
+    assert (rows["dvf gain (vibopt: tuned)"]["thesis"], rows["dvf low-pass frequency (vibopt: tuned)"]["thesis"],
+            rows["dvf high-pass frequency (vibopt: tuned)"]["thesis"]) == (-750.0, 62.0, 29.0)  # fmt: skip
+    assert rows["hinf controller order"]["vibopt"] == 4.0
+    assert rows["h2 closed-loop norm γ"]["vibopt"] > 0.0
+
+
+def test_docs_page_holds_the_current_fast_tables():
+    page = DOCS.read_text(encoding="utf-8")
+    for tid in FAST:
+        section = format_markdown([thesis_table(tid)], header=False)
+        assert section in page, f"docs/tables.md is stale for Table {tid}: regenerate it (module docstring)"
+
+
+def test_text_output_lists_every_row(capsys):
+    code, out = run_command(["tables", "--table", "6-4"], capsys)
+    assert code == 0
+    assert out.startswith("Table 6-4  Modal parameters of flexure")
+    lines = [line for line in out.splitlines() if line.startswith("mode ")]
+    assert len(lines) == 4 and all(line.endswith("yes") for line in lines)
+
+
+def test_row_arithmetic():
+    row = TableRow("q", 2.0, 2.5, "Hz", tolerance=0.4)
+    assert (row.deviation, row.deviation_pct, row.within) == (0.5, 25.0, False)
+    assert TableRow("q", None, 1.0, "1").within is None
+    assert TableRow("q", 0.0, 1.0, "1", tolerance=2.0).to_json()["deviation_pct"] is None
+
+
+def test_unknown_table_is_refused():
+    with pytest.raises(InputError, match=r"unknown table '9-9'; choose one of 5-1, 5-2"):
+        thesis_table("9-9")
+    with pytest.raises(InputError, match="has no row 'nothing'"):
+        thesis_table("6-4").row("nothing")
+
+
+@pytest.mark.slow
+def test_production_tables_to_their_tolerances():
+    tables = tables_by_id(tables_json(thesis_tables(SLOW)))
+    for tid in SLOW:
+        assert claimed_rows_hold(tables[tid]) == [], tid
+    assert sum(r["tolerance"] is not None for r in tables["A-1"]["rows"]) >= 36
+
+
+@pytest.mark.slow
+def test_docs_page_is_the_full_command_output(capsys):
+    code, out = run_command(["tables", "--markdown"], capsys)
+    assert code == 0
+    assert DOCS.read_text(encoding="utf-8") == out
+    assert [line.split()[2] for line in out.splitlines() if line.startswith("## Table")] == list(TABLE_IDS)
