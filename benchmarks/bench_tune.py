@@ -1,8 +1,8 @@
 """Benchmark: grid search (vibopt.tune.grid_search) on the thesis problems at growing grid sizes.
 
-Usage: ``python benchmarks/bench_tune.py [--quick]``. Prints one table: per case and grid size, the
-time of the whole solve (screening, objective and certification; min and median of N runs
-with ``time.perf_counter``), candidate-lines per second (candidates × measured lines ×
+Usage: ``python benchmarks/bench_tune.py [--quick]``. Prints two tables. First, per case and
+grid size, the time of the whole solve (screening, objective and certification; min and median
+of N runs with ``time.perf_counter``), candidate-lines per second (candidates × measured lines ×
 configurations ÷ min time), peak traced memory of one more run, and the time ratio to two
 baselines measured in the same run on a subset of candidates and extrapolated per candidate:
 
@@ -14,6 +14,17 @@ baselines measured in the same run on a subset of candidates and extrapolated pe
 
 Quality columns: status, certified stable, objective (the problem's unit × Hz), and the number
 of candidates feasible on the measured lines. ``--quick``: the flexure at 10³ and 10⁴ candidates.
+
+A second table compares the solvers (issue 4): for every thesis problem (``ram_machine`` with all
+its configurations at once) and 3, 5 and 8 free parameters — gain, hpf_hz, lpf_hz; + hpf_zeta,
+lpf_zeta in [0.3, 1.5]; + the compensation filter's comp_from_hz in [fa/2, 2fa], comp_to_hz in
+[fa/4, fa] (fa the peak of the measured actuator force model, log scale) and both damping
+ratios in [0.1, 1] — ``grid_search``, ``nlp_solve`` and ``convex_solve`` with their defaults,
+each timed N times (min and median). The grid is the problem's own for 3 parameters; for 5 and
+8, a grid sized (from the time of a 3-per-axis grid, extrapolated per candidate) to cost about
+10× the NLP's min time. ``ratio_to_grid`` = grid time_min / solver time_min in the same run;
+``equal_or_better`` = certified with objective ≤ the grid's × (1 + 1e-6). ``--quick``: the
+flexure with 3 parameters, one run each.
 """
 
 from __future__ import annotations
@@ -28,10 +39,11 @@ import numpy as np
 from _harness import header, peak_memory_mib, print_table, time_runs
 
 from vibopt.controllers import dvf_response_pair
+from vibopt.errors import VibOptError
 from vibopt.predict import loop_responses
 from vibopt.problems import load_problem
 from vibopt.stability import nyquist_check, winding_numbers
-from vibopt.tune import TuningProblem, grid_search
+from vibopt.tune import Parameter, TuningProblem, TuningResult, convex_solve, grid_search, nlp_solve
 
 # ---------------------------------------------------------------- parameter grid (asv-style)
 CASES = ["flexure", "lab_box", "production_box", "ram_machine"]
@@ -125,10 +137,117 @@ def run_case(
     return rows
 
 
+# ---------------------------------------------------------------- solver comparison
+SOLVER_CASES = ["flexure", "lab_box", "production_box", "ram_machine", "counter_phase"]
+N_FREE = [3, 5, 8]
+SOLVER_REPEATS = 3
+GRID_BUDGET = 10.0  # the 5- and 8-parameter grid costs about this many NLP times
+REL_TOL = 1e-6  # "equal or better": objective <= grid objective * (1 + REL_TOL)
+SOLVERS = {"nlp": nlp_solve, "convex": convex_solve}
+QUICK_SOLVERS = {"cases": ["flexure"], "n_free": [3], "repeats": 1}
+
+
+def free_problem(case: str, n_free: int) -> TuningProblem:
+    """The case's tuning problem with 3, 5 or 8 free parameters (grid counts: the problem's, 3)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ill-conditioning notes of the noisy data
+        problem = load_problem(case)
+        base = TuningProblem.from_problem(problem)
+        if n_free == 3:
+            return base
+        params = base.parameters + (
+            Parameter("hpf_zeta", 0.3, 1.5, n=3),
+            Parameter("lpf_zeta", 0.3, 1.5, n=3),
+        )
+        if n_free == 5:
+            return TuningProblem.from_problem(problem, grid=params)
+        act = problem.actuator
+        fa = float(act.freq_hz[np.argmax(act.mag)])
+        params += (
+            Parameter("comp_from_hz", fa / 2, 2 * fa, n=3, scale="log"),
+            Parameter("comp_from_zeta", 0.1, 1.0, n=3, scale="log"),
+            Parameter("comp_to_hz", fa / 4, fa, n=3, scale="log"),
+            Parameter("comp_to_zeta", 0.1, 1.0, n=3, scale="log"),
+        )
+        k0 = base.base_controller.with_params(
+            comp_from_hz=fa, comp_from_zeta=0.3, comp_to_hz=fa, comp_to_zeta=0.3
+        )
+        return TuningProblem.from_problem(problem, grid=params, base_controller=k0)
+
+
+def affordable_grid(problem: TuningProblem, budget_s: float) -> TuningProblem:
+    """The problem with as many values per axis as a grid search affords in `budget_s`."""
+    small = problem.with_grid_size(3)
+    t_small, _, _ = time_runs(lambda: grid_search(small), 1)
+    per_candidate = t_small / small.n_candidates
+    n = (budget_s / per_candidate) ** (1.0 / len(problem.parameters))
+    return problem.with_grid_size(max(3, math.floor(n)))
+
+
+def solver_row(
+    case: str, n_free: int, name: str, timed: tuple[float, float, TuningResult], grid: list
+) -> list:
+    """One row of the comparison; `grid` is [time_min, objective] of the grid in this run."""
+    t_min, t_med, res = timed
+    certified = bool(res.ok and res.stable and res.stats.get("certified", True))
+    better = certified and res.objective <= grid[1] * (1.0 + REL_TOL)
+    iterations = res.stats.get("iterations", "-") if name != "grid" else "-"
+    return [
+        case, n_free, name, res.n_candidates, t_min, t_med, res.objective,
+        res.objective / grid[1] - 1.0, certified, res.status.value, iterations, grid[0] / t_min,
+        better,
+    ]  # fmt: skip
+
+
+def error_row(case: str, n_free: int, name: str, exc: VibOptError) -> list:
+    """The row of a solver that raised: its error in the status column."""
+    nan = math.nan
+    status = f"raised {type(exc).__name__}"
+    return [case, n_free, name, 0, nan, nan, nan, nan, False, status, "-", nan, False]
+
+
+def compare_case(case: str, n_free: int, repeats: int) -> list[list]:
+    """Grid, NLP and convex solver on one case with `n_free` free parameters."""
+    problem = free_problem(case, n_free)
+    timed, failed = {}, []
+    for name, solve in SOLVERS.items():
+        try:
+            timed[name] = time_runs(lambda s=solve: s(problem), repeats)
+        except VibOptError as exc:  # reported in the table, not hidden
+            failed.append(error_row(case, n_free, name, exc))
+    if "nlp" not in timed:
+        return failed
+    gridded = (
+        problem if n_free == 3 else affordable_grid(problem, GRID_BUDGET * timed["nlp"][0])
+    )
+    timed = {"grid": time_runs(lambda: grid_search(gridded), repeats), **timed}
+    grid = [timed["grid"][0], timed["grid"][2].objective]
+    return [solver_row(case, n_free, name, t, grid) for name, t in timed.items()] + failed
+
+
+def solver_table(cases: list[str], n_free: list[int], repeats: int) -> None:
+    """Print the solver comparison table."""
+    rows = [row for case in cases for n in n_free for row in compare_case(case, n, repeats)]
+    columns = [
+        "case", "n_params", "solver", "n_cand", "time_min_s", "time_median_s", "objective",
+        "obj_vs_grid", "certified", "status", "iterations", "ratio_to_grid", "equal_or_better",
+    ]  # fmt: skip
+    notes = header("grid vs nlp vs convex: time, objective, certificate, ratio to the grid")
+    notes.append(
+        f"{repeats} run(s) each; grid: the problem's own for 3 parameters, else sized to "
+        f"~{GRID_BUDGET:g}x the nlp time_min; ratio_to_grid = grid time_min / solver time_min; "
+        f"equal_or_better: certified and objective <= grid's x (1 + {REL_TOL:g}); "
+        "obj_vs_grid = objective / grid objective - 1"
+    )
+    print_table(notes, columns, rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--quick", action="store_true", help="the flexure at 10^3 and 10^4 candidates only"
+        "--quick",
+        action="store_true",
+        help="the flexure at 10^3 and 10^4 candidates; solvers on the flexure, 3 parameters",
     )
     args = parser.parse_args()
     if args.quick:
@@ -140,6 +259,11 @@ def main() -> None:
         )
     else:
         cases, sizes, repeats, n_loop, n_naive = CASES, N_CANDIDATES, REPEATS, N_LOOP, N_NAIVE
+    solvers = (
+        QUICK_SOLVERS
+        if args.quick
+        else {"cases": SOLVER_CASES, "n_free": N_FREE, "repeats": SOLVER_REPEATS}
+    )
     rows = [row for case in cases for row in run_case(case, sizes, repeats, n_loop, n_naive)]
     columns = [
         "case", "n_cand", "lines", "configs", "time_min_s", "time_median_s", "Mcand_lines_per_s",
@@ -154,6 +278,8 @@ def main() -> None:
         f"(blocks of {NAIVE_BLOCK}); x = baseline time / grid time_min"
     )
     print_table(notes, columns, rows)
+    print()
+    solver_table(solvers["cases"], solvers["n_free"], solvers["repeats"])
 
 
 if __name__ == "__main__":

@@ -15,6 +15,13 @@ COLUMNS = {
     "bench_fit.py": ["max dfn", "max dzeta", "RMS/floor", "time s"],
     "bench_robust.py": ["time_s", "ratio", "gamma", "gap", "status"],
 }
+# Further tables a script prints, each found by its first two columns.
+EXTRA_COLUMNS = {
+    "bench_tune.py": [
+        ["n_params", "solver", "time_min_s", "objective", "certified", "status", "iterations",
+         "ratio_to_grid", "equal_or_better"],
+    ],
+}
 
 
 @pytest.mark.parametrize("script", sorted(COLUMNS), ids=lambda s: s.removesuffix(".py"))
@@ -28,4 +35,9 @@ def test_benchmark_quick_run_prints_its_columns(script, tmp_path):
     header = next(line for line in proc.stdout.splitlines() if all(c in line for c in COLUMNS[script][:2]))
     for column in COLUMNS[script]:
         assert column in header, (column, header)
+    for columns in EXTRA_COLUMNS.get(script, []):
+        lines = proc.stdout.splitlines()
+        extra = next(line for line in lines if all(c in line for c in columns[:2]))
+        for column in columns:
+            assert column in extra, (column, extra)
     assert len(proc.stdout.splitlines()) >= 3  # a header and at least one row

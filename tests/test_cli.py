@@ -105,11 +105,14 @@ def test_demo_runs_and_writes_its_report(tmp_path):
         assert (tmp_path / "demo" / name).stat().st_size > 10_000
     tuned = read_controller(tmp_path / "demo" / "tuned_controller.toml")
     assert tuned.gain < 0
-    # the summary's rows: closed loops measured on the rig; the tuned DVF damps both flexure modes
-    rows = {line.strip().split("  ")[0]: [float(x) for x in re.findall(r"\[\s*(-?[\d.]+) %\]", line)]
-            for line in proc.stdout.splitlines() if "%]" in line}
-    assert min(rows["DVF (tuned)"]) > 40.0, proc.stdout
-    assert min(rows["H2"]) > 40.0, proc.stdout  # thesis Table 7-2: H2 damps both modes (80 %, 63 %)
+    # the summary: one line per mode, one column per controller, closed loops measured on the rig
+    header = next(line for line in proc.stdout.splitlines() if "red. (f Hz)" in line)
+    names = [n.strip() for n in re.findall(r"([^:]+): red\. \(f Hz\)", header.split("|G| open", 1)[1])]
+    mode_lines = [line for line in proc.stdout.splitlines() if re.match(r"^\s+\d+\s+\d+\.\d+\s+\S+\s+-?\d", line)]
+    reductions = {name: [float(re.findall(r"(-?[\d.]+) %", line)[i]) for line in mode_lines]
+                  for i, name in enumerate(names)}
+    assert len(mode_lines) == 2 and min(reductions["DVF (tuned)"]) > 40.0, proc.stdout
+    assert min(reductions["H2"]) > 40.0, proc.stdout  # thesis Table 7-2: H2 damps both modes (80 %, 63 %)
     # prediction against the rig measurement (Figure 7-6): a few per cent at most over the band
     err = float(re.search(r"prediction error over the band ([\d.]+) % rms", proc.stdout).group(1))
     assert err < 5.0, proc.stdout

@@ -170,3 +170,31 @@ def test_rig_refuses_bad_inputs(flexure, rig):
         VirtualRig(improper, improper, cfg.actuator_model, sample_rate_hz=4000.0)
     with pytest.raises(InputError, match="below Nyquist"):
         rig.expected_frf([100.0, 2500.0])
+
+
+def _chirp_for(problem, rig, noise_rms):
+    """A chirp over the measured band whose peak response is 1000 times the accelerometer noise (60 dB),
+    as an engineer sets the shaker level."""
+    g = problem.open_loop
+    peak_accelerance = np.abs((g if g.unit == "m/s^2/N" else g.to_accelerance()).resp).max()
+    f = g.freq_hz
+    return Chirp((f[0], f[-1]), period_s=2.0, sample_rate_hz=rig.sample_rate_hz, n_periods=4,
+                 amplitude=1000.0 * noise_rms / peak_accelerance)
+
+
+@pytest.mark.parametrize("name", ["flexure", "lab_box", "production_box", "ram_machine", "counter_phase"])
+def test_prediction_matches_the_rig_measurement_on_every_problem(name):
+    """Figure 7-6 on every problem: K = 2 K0 predicted from two noisy rig measurements vs measured with it.
+
+    Bound: 5 % rms in magnitude and 3 deg rms in phase over the tuning band (observed 0.5–3.2 % and
+    0.3–2.1 deg): three independent noisy measurements (0.01 m/s² accelerometer noise) enter the comparison,
+    and (4.6) amplifies the noise where K0's loop gain is small.
+    """
+    p = load_problem(name, snr_db=None)
+    r = VirtualRig.from_problem(p, sample_rate_hz=p.sample_rate_hz or 4000.0, sensor_noise_rms=0.01)
+    k = p.initial_controller.with_params(gain=2.0 * p.initial_controller.gain)
+    check = r.check_prediction(k, p.initial_controller, _chirp_for(p, r, 0.01), band_hz=tuple(p.tuning["band_hz"]))
+    assert check.rms_mag_error < 0.05 and check.rms_phase_error_deg < 3.0, (
+        check.rms_mag_error, check.rms_phase_error_deg)
+    # and the measured closed loop differs from the open loop: the comparison is not trivially met
+    assert np.abs(check.measured.resp / check.open_loop.resp - 1).max() > 0.1

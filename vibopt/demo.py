@@ -38,6 +38,8 @@ __all__ = ["run_demo"]
 
 #: Accelerometer noise of the virtual rig, m/s² rms per sample.
 SENSOR_NOISE_RMS = 0.01
+#: Excitation level: the peak acceleration response is this many times the noise (70 dB).
+PEAK_SNR = 3000.0
 #: Chirp period (frequency resolution 1/period) and number of periods (the first settles the loop).
 CHIRP_PERIOD_S = 10.0
 CHIRP_PERIODS = 3
@@ -111,8 +113,10 @@ def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[st
 def _rig(problem: Problem) -> tuple[VirtualRig, Chirp]:
     rate = problem.sample_rate_hz or DEFAULT_SAMPLE_RATE_HZ
     rig = VirtualRig.from_problem(problem, sample_rate_hz=rate, sensor_noise_rms=SENSOR_NOISE_RMS)
-    f = problem.open_loop.freq_hz
-    chirp = Chirp((f[0], f[-1]), CHIRP_PERIOD_S, rate, n_periods=CHIRP_PERIODS)
+    g = problem.open_loop
+    peak_accelerance = float(np.abs((g if g.unit == "m/s^2/N" else g.to_accelerance()).resp).max())
+    amplitude_n = PEAK_SNR * SENSOR_NOISE_RMS / peak_accelerance  # the shaker level an engineer would set
+    chirp = Chirp((g.freq_hz[0], g.freq_hz[-1]), CHIRP_PERIOD_S, rate, n_periods=CHIRP_PERIODS, amplitude=amplitude_n)
     return rig, chirp
 
 
@@ -123,7 +127,7 @@ def _measure_initial(problem: Problem, rig: VirtualRig, chirp: Chirp, echo: Call
     g_cl0 = rig.measure(chirp, controller=k0, seed=2).frf
     echo(
         f"1. measured on the virtual rig ({rig.sample_rate_hz:g} Hz controller rate, accelerometer noise "
-        f"{SENSOR_NOISE_RMS:g} m/s² rms, {CHIRP_PERIODS} × {CHIRP_PERIOD_S:g} s chirp): open loop and closed loop "
+        f"{SENSOR_NOISE_RMS:g} m/s² rms, {CHIRP_PERIODS} × {CHIRP_PERIOD_S:g} s chirp of {chirp.amplitude:.3g} N): open loop and closed loop "
         f"with K0 ({_describe(k0.params)}); {g_ol.n_freq} lines, {g_ol.freq_hz[0]:g}–{g_ol.freq_hz[-1]:g} Hz, "
         f"{g_ol.unit}"
     )
@@ -154,14 +158,14 @@ def _tune(tuning: TuningProblem, echo: Callable[[str], None]):
     return result
 
 
-def _fourth_order(frf: FRF, mode_hz, band_hz, echo: Callable[[str], None]) -> ModalModel:
+def _fourth_order(frf: FRF, mode_hz, band_hz, what: str, echo: Callable[[str], None]) -> ModalModel:
     """Fit the measured open loop and keep the selected modes (the thesis's 4th-order flexure model, 7.3.2)."""
     peaks = np.sort(find_peaks(frf.band(*band_hz), len(mode_hz)))
     fit = fit_modal(frf, peaks_hz=peaks, band_hz=band_hz)
     m, n = fit.model, fit.n_selected
     model = ModalModel(m.fn_hz[:n], m.zeta[:n], m.alpha[:n], m.beta[:n], unit=m.unit, label="fitted modes")
     echo(
-        f"5. fitted the measured open loop (chapter 5) at peaks {', '.join(f'{p:.2f}' for p in peaks)} Hz: "
+        f"5. fitted the {what} (chapter 5) at peaks {', '.join(f'{p:.2f}' for p in peaks)} Hz: "
         + ", ".join(f"{f:.2f} Hz / ζ {z:.4f}" for f, z in zip(model.fn_hz, model.zeta))
         + f"; RMS error {fit.final.rms_error:.3g} {frf.unit}; kept the {2 * n}-state model of the selected modes"
     )
@@ -171,14 +175,23 @@ def _fourth_order(frf: FRF, mode_hz, band_hz, echo: Callable[[str], None]) -> Mo
 def _model_based(problem: Problem, rig: VirtualRig, chirp: Chirp, band_hz, echo) -> list[_Row]:
     """Fit, synthesise H2 and H∞, reduce, discretise, apply on the rig: one summary row each."""
     cfg = problem.configurations[0]
-    modes = problem.configurations[0].model.fn_hz
-    model = _fourth_order(cfg.open_loop, modes[(modes >= band_hz[0]) & (modes <= band_hz[1])], band_hz, echo)
-    fitted = dataclasses.replace(problem, configurations=(dataclasses.replace(cfg, model=model, actuator_path=model),))
+    predictor = Predictor.from_measurements(cfg.open_loop, cfg.closed_loop_initial, problem.initial_controller)
+    modes = cfg.model.fn_hz
+    modes = modes[(modes >= band_hz[0]) & (modes <= band_hz[1])]
+    # synthesis needs receptances (the plant is actuator · s · H): the disturbance path G_d from the open loop,
+    # the actuator path H from the plant that (4.6) identified, P / (G_act jω) — different when non-collocated
+    path = FRF(cfg.open_loop.freq_hz, predictor.plant / (cfg.actuator.resp * 1j * cfg.open_loop.omega), unit="m/N")
+    model = _fourth_order(cfg.open_loop.to_receptance(), modes, band_hz, "open loop G_d", echo)
+    path_model = _fourth_order(path, modes, band_hz, "actuator path H = P/(G_act jω) from (4.6)", echo)
+    fitted = dataclasses.replace(
+        problem, configurations=(dataclasses.replace(cfg, model=model, actuator_path=path_model),)
+    )
     rows = []
     for method, name in (("h2", "H2"), ("hinf", "H∞")):
         try:
             rep = design_controller(
-                fitted, method=method, order=model.n_states, sample_rate_hz=rig.sample_rate_hz, control_rise=10.0
+                fitted, method=method, order=path_model.n_states, sample_rate_hz=rig.sample_rate_hz,
+                control_rise=10.0,
             )
         except InputError as exc:
             echo(f"6. {name}: synthesis refused: {exc}")
@@ -186,30 +199,37 @@ def _model_based(problem: Problem, rig: VirtualRig, chirp: Chirp, band_hz, echo)
         certified = "certified stable on the measured FRF" if rep.stable else (
             f"not certified on the measured FRF ({rep.certificate.reason})"
         )
-        measured = rig.measure(chirp, controller=rep.controller, seed=4).frf
-        echo(
-            f"6. {name}: γ {rep.synthesis.gamma:.4g} ({rep.synthesis.route}), reduced to {rep.order} states, "
-            f"Tustin at {rep.sample_rate_hz:g} Hz; {certified}; applied on the rig: stable (closed-loop poles)"
-        )
+        head = (f"6. {name}: γ {rep.synthesis.gamma:.4g} ({rep.synthesis.route}), reduced to {rep.order} states, "
+                f"Tustin at {rep.sample_rate_hz:g} Hz; {certified}")
+        try:
+            measured = rig.measure(chirp, controller=rep.controller, seed=4).frf
+        except InputError as exc:  # the rig refuses to run an unstable loop
+            echo(f"{head}; NOT applied: {exc}")
+            continue
+        echo(f"{head}; applied on the rig: stable (closed-loop poles)")
         rows.append(_Row(name, measured, rep.controller, "" if rep.stable else "*"))
     return rows
 
 
 def _summary(rows: list[_Row], mode_hz, band_hz, predictor: Predictor, echo: Callable[[str], None]) -> None:
-    """Per-mode peaks of the rig-measured closed loops; max |S| and |K S| predicted over the band."""
-    _, before = mode_peaks(rows[0].measured, mode_hz, band_hz=band_hz)
+    """Per-mode peaks of the rig-measured closed loops (one line per mode); max |S|, |K S| predicted in the band."""
+    peaks = [mode_peaks(row.measured, mode_hz, band_hz=band_hz) for row in rows]
+    before_hz, before = peaks[0]
+    names = [row.name for row in rows[1:]]
+    echo("   mode  f open [Hz]  |G| open    " + "".join(f"{n + ': red. (f Hz)':<26}" for n in names))
+    for k in range(len(mode_hz)):
+        cells = "".join(f"{100 * (1 - mag[k] / before[k]):>6.1f} % ({hz[k]:>7.2f})          " for hz, mag in peaks[1:])
+        echo(f"   {k + 1:>4}  {before_hz[k]:>11.2f}  {before[k]:>10.4g}  {cells}")
     in_band = (predictor.freq_hz >= band_hz[0]) & (predictor.freq_hz <= band_hz[1])
-    head = "".join(f"mode {k + 1}: |G| [reduction] (f Hz)     " for k in range(len(mode_hz)))
-    echo(f"   {'controller':<14} {head}max |S|  max |K S| [V/(m/s)]")
-    for row in rows:
-        hz, mag = mode_peaks(row.measured, mode_hz, band_hz=band_hz)
-        cells = "".join(f"{m:>10.4g} [{100 * (1 - m / b):>5.1f} %] ({h:>6.2f})   " for m, b, h in zip(mag, before, hz))
-        extra = ""
-        if row.controller is not None:
-            r = predictor.predict(row.controller)
-            extra = f"{np.abs(r.sens[in_band]).max():>7.2f}{row.note or ' '} {np.abs(r.effort[in_band]).max():>9.4g}"
-        echo(f"   {row.name:<14} {cells}{extra}")
-    echo("   |G| and f: peaks of the closed loops measured on the rig; max |S|, |K S|: predicted (4.5) over the band")
+    sens, effort = [], []
+    for row in rows[1:]:
+        r = predictor.predict(row.controller)
+        sens.append(f"{np.abs(r.sens[in_band]).max():>6.2f}{row.note or ' '}")
+        effort.append(f"{np.abs(r.effort[in_band]).max():>9.4g}")
+    echo("   max |S|" + " " * 29 + "".join(f"{x:<26}" for x in sens))
+    echo("   max |K S| [V per m/s]" + " " * 15 + "".join(f"{x:<26}" for x in effort))
+    echo("   red., f: peak reduction and frequency of the closed loops measured on the rig; max |S|, |K S|: "
+         "predicted (4.5) over the band")
     if any(row.note for row in rows):
         echo("   * not certified by Nyquist on the measured FRFs (see step 6); stable on the rig")
 
