@@ -28,7 +28,7 @@ from .io import write_csv
 from .modal import ModalModel
 from .predict import Predictor
 from .problems import Problem, export_problem, load_problem
-from .report import bode_figure, save_figure
+from .report import bode_figure, save_figure, write_report
 from .rig import VirtualRig, compare_prediction
 from .robust.design import design_controller
 from .signals import Chirp
@@ -55,6 +55,7 @@ class _Row:
     measured: FRF
     controller: Controller | None = None
     note: str = ""
+    result: object | None = None  # what the report draws for this row (TuningResult, DesignReport)
 
 
 def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[str], None] = print) -> int:
@@ -98,13 +99,15 @@ def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[st
     rows = [
         _Row("open loop", cfg.open_loop),
         _Row("K0 (initial)", cfg.closed_loop_initial, measured.initial_controller),
-        _Row("DVF (tuned)", dvf_rig, result.controller),
+        _Row("DVF (tuned)", dvf_rig, result.controller, result=result),
     ]
-    rows += _model_based(measured, rig, chirp, result.band_hz, echo)
+    model_rows, fit = _model_based(measured, rig, chirp, result.band_hz, echo)
+    rows += model_rows
     echo(f"7. summary (Table 7-2 style), closed loops measured on the rig, band {_band(result.band_hz)}:")
     predictor = Predictor.from_measurements(cfg.open_loop, cfg.closed_loop_initial, measured.initial_controller)
     _summary(rows, per.mode_hz, result.band_hz, predictor, echo)
     written = _write_outputs(measured, result, rows, out_dir)
+    written.append(_write_report(measured, rows, fit, out_dir / "report"))
     echo("8. wrote " + ", ".join(str(p) for p in written))
     echo(f"done in {time.perf_counter() - start:.1f} s")
     return 0
@@ -158,7 +161,7 @@ def _tune(tuning: TuningProblem, echo: Callable[[str], None]):
     return result
 
 
-def _fourth_order(frf: FRF, mode_hz, band_hz, what: str, echo: Callable[[str], None]) -> ModalModel:
+def _fourth_order(frf: FRF, mode_hz, band_hz, what: str, echo: Callable[[str], None]):
     """Fit the measured open loop and keep the selected modes (the thesis's 4th-order flexure model, 7.3.2)."""
     peaks = np.sort(find_peaks(frf.band(*band_hz), len(mode_hz)))
     fit = fit_modal(frf, peaks_hz=peaks, band_hz=band_hz)
@@ -169,7 +172,7 @@ def _fourth_order(frf: FRF, mode_hz, band_hz, what: str, echo: Callable[[str], N
         + ", ".join(f"{f:.2f} Hz / ζ {z:.4f}" for f, z in zip(model.fn_hz, model.zeta))
         + f"; RMS error {fit.final.rms_error:.3g} {frf.unit}; kept the {2 * n}-state model of the selected modes"
     )
-    return model
+    return model, fit
 
 
 def _model_based(problem: Problem, rig: VirtualRig, chirp: Chirp, band_hz, echo) -> list[_Row]:
@@ -181,8 +184,8 @@ def _model_based(problem: Problem, rig: VirtualRig, chirp: Chirp, band_hz, echo)
     # synthesis needs receptances (the plant is actuator · s · H): the disturbance path G_d from the open loop,
     # the actuator path H from the plant that (4.6) identified, P / (G_act jω) — different when non-collocated
     path = FRF(cfg.open_loop.freq_hz, predictor.plant / (cfg.actuator.resp * 1j * cfg.open_loop.omega), unit="m/N")
-    model = _fourth_order(cfg.open_loop.to_receptance(), modes, band_hz, "open loop G_d", echo)
-    path_model = _fourth_order(path, modes, band_hz, "actuator path H = P/(G_act jω) from (4.6)", echo)
+    model, fit = _fourth_order(cfg.open_loop.to_receptance(), modes, band_hz, "open loop G_d", echo)
+    path_model, _ = _fourth_order(path, modes, band_hz, "actuator path H = P/(G_act jω) from (4.6)", echo)
     fitted = dataclasses.replace(
         problem, configurations=(dataclasses.replace(cfg, model=model, actuator_path=path_model),)
     )
@@ -207,8 +210,8 @@ def _model_based(problem: Problem, rig: VirtualRig, chirp: Chirp, band_hz, echo)
             echo(f"{head}; NOT applied: {exc}")
             continue
         echo(f"{head}; applied on the rig: stable (closed-loop poles)")
-        rows.append(_Row(name, measured, rep.controller, "" if rep.stable else "*"))
-    return rows
+        rows.append(_Row(name, measured, rep.controller, "" if rep.stable else "*", result=rep))
+    return rows, fit
 
 
 def _summary(rows: list[_Row], mode_hz, band_hz, predictor: Predictor, echo: Callable[[str], None]) -> None:
@@ -254,6 +257,19 @@ def _write_outputs(problem: Problem, result, rows: list[_Row], out_dir: Path) ->
     )
     figures.append(save_figure(fig, out_dir / "controllers_compared.png"))
     return paths + [ctrl, csv] + figures
+
+
+def _write_report(problem: Problem, rows: list[_Row], fit, out_dir: Path) -> Path:
+    """The HTML report (figures embedded) and its PNGs, from the results the demo produced."""
+    cfg = problem.configurations[0]
+    ascii_name = {row.name: row.name.replace("∞", "inf") for row in rows}  # file stems of the figures
+    results = {ascii_name[row.name]: row.result for row in rows if row.result is not None}
+    results["fit"] = fit
+    measured = {ascii_name[row.name]: row.measured for row in rows if row.result is not None}
+    return write_report(
+        results, out_dir, open_loop=cfg.open_loop.to_receptance() if fit.model.unit == "m/N" else cfg.open_loop,
+        measured=measured, title=f"vibopt demo: {problem.name}",
+    ) / "index.html"
 
 
 def _band(band_hz) -> str:
