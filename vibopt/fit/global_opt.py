@@ -147,16 +147,17 @@ class _Problem:
         dg = np.hstack([-(g_d**2) * wn * (2 * wn + 2j * zeta * w), -(g_d**2) * 2j * wn * w])
         dp = -p / (s + p) ** 2
         num = np.tile(c[0 : 2 * k : 2] + c[1 : 2 * k : 2] * s, 2)
-        d = self.stack(np.hstack([num * dg, c[2 * k : 2 * k + p.size] * dp]))
+        d = self.stack(np.hstack([num * dg, c[2 * k : 2 * k + p.size] * dp])[:, self.free])
         res = self.y - q @ (q.T @ self.y)
+        n = self.omega.size
+        res_w = self.weights * (res[:n] - 1j * res[n:])  # conj of the complex residual, weighted
         e = np.zeros((c.size, 2 * k + p.size))
         idx = np.arange(2 * k)
-        e[2 * (idx % k), idx] = self.stack(dg).T @ res
-        e[2 * (idx % k) + 1, idx] = self.stack(s * dg).T @ res
-        e[2 * k + np.arange(p.size), 2 * k + np.arange(p.size)] = self.stack(dp).T @ res
-        second = q @ solve_triangular(r_tri, e / col[:, None], trans="T")
-        jac = -(d - q @ (q.T @ d)) - second
-        return jac[:, self.free]
+        e[2 * (idx % k), idx] = (res_w @ dg).real
+        e[2 * (idx % k) + 1, idx] = (res_w @ (s * dg)).real
+        e[2 * k + np.arange(p.size), 2 * k + np.arange(p.size)] = (res_w @ dp).real
+        proj = q.T @ d - solve_triangular(r_tri, e[:, self.free] / col[:, None], trans="T")
+        return q @ proj - d
 
 
 def _start(model: ModalModel) -> tuple[NDArray, NDArray, NDArray]:
