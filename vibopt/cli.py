@@ -22,6 +22,7 @@ from . import __version__
 from .errors import InputError, VibOptError
 from .fit.command import register as _register_fit
 from .frf import FRF, find_peaks
+from .report_command import register as _register_report
 from .robust.command import register as _register_synth
 from .tables import register as _register_tables
 
@@ -301,6 +302,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--problem", default="flexure", help="problem name (default flexure)")
     p.add_argument("--out", default="vibopt-demo", help="output folder (default ./vibopt-demo)")
     p.set_defaults(func=_cmd_demo)
+    _register_report(sub)
     return parser
 
 

@@ -50,6 +50,7 @@ __all__ = [
     "comparison_figure",
     "report_figures",
     "save_figure",
+    "write_figures",
     "write_report",
 ]
 
@@ -567,15 +568,81 @@ def save_figure(fig: Any, path: str | os.PathLike[str], *, dpi: int = 120) -> Pa
     return path
 
 
-def _html_page(title: str, images: Mapping[str, bytes]) -> str:
-    body = "\n".join(
+def _html_page(title: str, images: Mapping[str, bytes], notes: Mapping[str, str]) -> str:
+    text = "\n".join(
+        f"<section><h2>{html.escape(head)}</h2>\n<pre>{html.escape(body)}</pre></section>"
+        for head, body in notes.items()
+    )
+    figures = "\n".join(
         f'<section><h2>{html.escape(stem)}</h2>\n<img alt="{html.escape(stem)}" '
         f'src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}"></section>'
         for stem, png in images.items()
     )
     return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{html.escape(title)}</title>\n'
             "<style>body{font-family:sans-serif;max-width:60em;margin:auto}img{max-width:100%}</style>\n"
-            f"</head>\n<body>\n<h1>{html.escape(title)}</h1>\n{body}\n</body>\n</html>\n")  # fmt: skip
+            f"</head>\n<body>\n<h1>{html.escape(title)}</h1>\n{text}\n{figures}\n</body>\n</html>\n")  # fmt: skip
+
+
+def write_figures(
+    figures: Mapping[str, Any],
+    out_dir: str | os.PathLike[str],
+    *,
+    title: str = "vibopt report",
+    notes: Mapping[str, str] | None = None,
+    dpi: int = 100,
+) -> Path:
+    """Write figures as PNGs and one self-contained ``index.html`` into a folder, atomically.
+
+    Parameters
+    ----------
+    figures : mapping of str to matplotlib.figure.Figure
+        File stem → figure, in page order.
+    out_dir : path-like
+        The report folder. It is built in a temporary folder beside it and
+        renamed into place, replacing an earlier report folder of that name.
+    title : str, optional
+        Page title.
+    notes : mapping of str to str, optional
+        Heading → preformatted text, shown before the figures (e.g. the
+        files a report was read from and the values they hold).
+    dpi : int, optional
+        PNG resolution. Default 100.
+
+    Returns
+    -------
+    Path
+        `out_dir`, holding ``<stem>.png`` per figure and ``index.html`` with
+        every figure embedded as base64 (no external reference).
+
+    Raises
+    ------
+    InputError
+        If there is no figure or `out_dir` exists and is not a folder.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> h = FRF([10.0, 20.0], [1e-3, 2e-3j])
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     sorted(p.name for p in write_figures({"b": bode_figure([h])}, Path(d) / "r").iterdir())
+    ['b.png', 'index.html']
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"out_dir {str(out)!r} exists and is not a folder; choose another path")
+    if not figures:
+        raise InputError("there is no figure to write; nothing written")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        images = {stem: _png_bytes(fig, dpi) for stem, fig in figures.items()}
+        for stem, png in images.items():
+            (tmp / f"{stem}.png").write_bytes(png)
+        (tmp / "index.html").write_text(_html_page(title, images, dict(notes or {})), encoding="utf-8")
+        _swap_into_place(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
 
 
 def write_report(
@@ -623,23 +690,10 @@ def write_report(
     ...     sorted(p.name for p in write_report({"H2": rep}, Path(d) / "r").iterdir())
     ['h2_nyquist.png', 'index.html']
     """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"out_dir {str(out)!r} exists and is not a folder; choose another path")
     figures = report_figures(results, open_loop=open_loop, measured=measured)
     if not figures:
         raise InputError("the results give no figure (a fit needs open_loop); nothing written")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        images = {stem: _png_bytes(fig, dpi) for stem, fig in figures.items()}
-        for stem, png in images.items():
-            (tmp / f"{stem}.png").write_bytes(png)
-        (tmp / "index.html").write_text(_html_page(title, images), encoding="utf-8")
-        _swap_into_place(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
+    return write_figures(figures, out_dir, title=title, dpi=dpi)
 
 
 def _swap_into_place(new: Path, out: Path) -> None:

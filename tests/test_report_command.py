@@ -1,0 +1,144 @@
+"""``vibopt report RESULT… --out DIR`` on folders written by the real ``tune``, ``fit``, ``synth`` and ``problems export``."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vibopt.cli import main
+from vibopt.errors import FileFormatError, InputError
+from vibopt.io import read_csv
+from vibopt.report_command import _folder_figures, read_result, register
+
+
+def _cli(*argv: str) -> int:
+    with contextlib.redirect_stdout(io.StringIO()):
+        return main(list(argv))
+
+
+def report(*argv: str) -> str:
+    """Run ``vibopt report`` (through its own parser until cli registers it); return stdout."""
+    parser = argparse.ArgumentParser(prog="vibopt")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["report", *argv])
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        assert args.func(args) == 0
+    return out.getvalue()
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+    assert _cli("problems", "export", "flexure", str(root / "problem")) == 0
+    assert _cli("tune", "--problem", "flexure", "--grid-n", "6", "--out", str(root / "tuned")) == 0
+    assert _cli("tune", "--problem", "flexure", "--grid-n", "4", "--out", str(root / "coarse")) == 0
+    open_loop = root / "problem" / "open_loop.csv"
+    assert _cli("fit", str(open_loop), "--modes", "2", "--out", str(root / "fitted")) == 0
+    assert _cli("synth", "--problem", "flexure", "--method", "h2", "--out", str(root / "h2")) == 0
+    return root
+
+
+def _pngs_in_html(out: Path) -> tuple[list[str], str]:
+    page = (out / "index.html").read_text(encoding="utf-8")
+    return sorted(p.stem for p in out.glob("*.png")), page
+
+
+def test_report_of_tune_and_problem_is_self_contained(folders, tmp_path):
+    text = report(str(folders / "tuned"), str(folders / "problem"), "--out", str(tmp_path / "rep"))
+    stems, page = _pngs_in_html(tmp_path / "rep")
+    assert stems == ["problem_open_loop_nominal", "tuned_closed_loop"]
+    assert page.count('src="data:image/png;base64,') == len(stems)
+    assert not re.search(r'(src|href)="(?!data:)', page)  # no external reference
+    assert "tuned (tune; read controller.toml, closed_loop.csv)" in page and "gain" in page
+    assert "index.html and 2 PNG(s)" in text
+
+
+def test_tune_figure_draws_the_files_contents(folders):
+    tuned, problem = read_result(folders / "tuned"), read_result(folders / "problem")
+    predicted = read_csv(folders / "tuned" / "closed_loop.csv")
+    np.testing.assert_array_equal(tuned.frfs["closed_loop/"].resp, predicted.resp)
+    reference = {"nominal": (problem.frfs["open_loop/nominal"], problem.frfs["closed_loop_initial/nominal"])}
+    (fig,) = _folder_figures(tuned, reference).values()
+    ax_mag = fig.axes[0]
+    assert [t.get_text() for t in ax_mag.get_legend().get_texts()] == [
+        "open loop (measured)", "closed loop with K0 (measured)", "closed loop (predicted, 4.5)"]  # fmt: skip
+    np.testing.assert_allclose(ax_mag.lines[2].get_ydata(), np.abs(predicted.resp))
+    np.testing.assert_allclose(ax_mag.lines[0].get_ydata(), np.abs(reference["nominal"][0].resp))
+    (alone,) = _folder_figures(tuned, {}).values()  # without a measured open loop: the prediction only
+    assert len(alone.axes[0].lines) == 1
+
+
+def test_fit_figure_draws_measured_and_fitted(folders):
+    fitted = read_result(folders / "fitted")
+    assert fitted.kind == "fit" and "mode 1: fn 4" in fitted.summary  # the flexure's first mode near 45 Hz
+    problem = read_result(folders / "problem")
+    reference = {"nominal": (problem.frfs["open_loop/nominal"], problem.frfs["closed_loop_initial/nominal"])}
+    (fig,) = _folder_figures(fitted, reference).values()
+    lines = fig.axes[0].lines
+    assert len(lines) == 2
+    np.testing.assert_allclose(lines[1].get_ydata(), read_csv(folders / "fitted" / "fitted.csv").mag)
+
+
+def test_two_tunes_with_the_problem_give_the_comparison(folders, tmp_path):
+    text = report(str(folders / "tuned"), str(folders / "coarse"), "--problem", "flexure",
+                  "--out", str(tmp_path / "rep"))  # fmt: skip
+    stems, _ = _pngs_in_html(tmp_path / "rep")
+    assert stems == ["coarse_closed_loop", "comparison_nominal", "tuned_closed_loop"]
+    assert "comparison_nominal" in text
+
+
+def test_synth_folder_adds_its_summary_but_no_figure(folders, tmp_path):
+    report(str(folders / "h2"), str(folders / "fitted"), "--out", str(tmp_path / "rep"))
+    stems, page = _pngs_in_html(tmp_path / "rep")
+    assert stems == ["fitted_fitted"] and '&quot;method&quot;: &quot;h2&quot;' in page and "no loop response" in page
+    with pytest.raises(InputError, match="no loop response"):
+        report(str(folders / "h2"), "--out", str(tmp_path / "only_synth"))
+    assert not (tmp_path / "only_synth").exists()
+
+
+def test_report_replaces_an_earlier_report(folders, tmp_path):
+    out = tmp_path / "rep"
+    report(str(folders / "tuned"), "--out", str(out))
+    report(str(folders / "fitted"), "--out", str(out))
+    assert _pngs_in_html(out)[0] == ["fitted_fitted"]
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # no temporary folder left
+
+
+def test_same_named_folders_do_not_overwrite(folders, tmp_path):
+    text = report(str(folders / "tuned"), str(folders / "tuned"), "--out", str(tmp_path / "rep"))
+    assert "tuned_closed_loop, tuned_2_closed_loop" in text
+
+
+def test_bad_results_are_refused(folders, tmp_path):
+    with pytest.raises(InputError, match="is not a folder"):
+        report(str(folders / "problem" / "open_loop.csv"), "--out", str(tmp_path / "r"))
+    with pytest.raises(InputError, match="holds no vibopt result; expected one of"):
+        report(str(tmp_path), "--out", str(tmp_path / "r"))
+    with pytest.raises(InputError, match="would replace the RESULT"):
+        report(str(folders / "tuned"), "--out", str(folders))
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("keep", encoding="utf-8")
+    with pytest.raises(InputError, match="not a vibopt report"):
+        report(str(folders / "tuned"), "--out", str(tmp_path / "busy"))
+    assert (tmp_path / "busy" / "notes.txt").is_file()
+
+
+def test_malformed_folders_name_the_file(folders, tmp_path):
+    (tmp_path / "fit").mkdir()
+    (tmp_path / "fit" / "model.toml").write_text("[model\n", encoding="utf-8")
+    with pytest.raises(FileFormatError, match=r"model\.toml: not valid TOML"):
+        read_result(tmp_path / "fit")
+    (tmp_path / "tune").mkdir()
+    (tmp_path / "tune" / "controller.toml").write_bytes((folders / "tuned" / "controller.toml").read_bytes())
+    with pytest.raises(InputError, match=r"no closed_loop\*\.csv"):
+        read_result(tmp_path / "tune")
+    (tmp_path / "syn").mkdir()
+    (tmp_path / "syn" / "synth.json").write_text("{}", encoding="utf-8")
+    with pytest.raises(FileFormatError, match="unreadable synth output"):
+        read_result(tmp_path / "syn")
