@@ -220,6 +220,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     for message in dict.fromkeys(str(w.message) for w in caught):
         print(f"vibopt: warning: {message}", file=sys.stderr)
     written = _write_tuned(result, problem, Path(args.out)) if args.out and result.ok else []
+    if args.plot and result.ok:
+        from .report import write_report
+
+        open_loop = problem.predictors[0].open_loop
+        report_dir = write_report({"tuned": result}, args.plot, open_loop=open_loop)
+        written.append(report_dir / "index.html")
     if args.json:
         _emit_json(result.to_json())
     else:
@@ -227,7 +233,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         for path in written:
             print(f"wrote        {path}")
     if not result.ok:
-        unwritten = f" (nothing written to {args.out})" if args.out else ""
+        targets = " or ".join(d for d in (args.out, args.plot) if d)
+        unwritten = f" (nothing written to {targets})" if targets else ""
         print(f"vibopt: tune: {result.status.value}: {result.message}{unwritten}", file=sys.stderr)
         return EXIT_NOT_OK
     return EXIT_OK
@@ -279,6 +286,11 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write controller.toml and closed-loop CSV here")
+    p.add_argument(
+        "--plot",
+        metavar="DIR",
+        help="write the report (sensitivity, Nyquist and closed-loop PNGs, index.html) into DIR",
+    )
     p.add_argument("--grid-n", type=int, metavar="N", help="grid values per free parameter")
     p.add_argument(
         "--configuration",

@@ -67,6 +67,28 @@ def test_fit_out_writes_toml_and_csv_and_plot(frf_file: Path, tmp_path: Path, ca
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_fit_plot_is_the_report_fit_figure(
+    frf_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import vibopt.fit.command
+    import vibopt.report
+
+    assert not hasattr(vibopt.fit.command, "fit_figure")  # one fit figure: vibopt.report's
+    drawn = []
+
+    def spy(measured, fit, **kw):
+        fig = real(measured, fit, **kw)
+        drawn.append([len(ax.lines) for ax in fig.axes])
+        return fig
+
+    real = vibopt.report.fit_figure
+    monkeypatch.setattr(vibopt.report, "fit_figure", spy)
+    png = tmp_path / "sub" / "fit.png"  # save_figure creates the folder
+    assert _run(["fit", str(frf_file), "--modes", "3", "--json", "--plot", str(png)]) == 0
+    assert drawn == [[2, 2, 1, 1]]  # measured + fitted |G| and phase, |G| error, phase error
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 @pytest.mark.parametrize(
     ("extra", "match"),
     [

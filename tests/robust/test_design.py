@@ -137,6 +137,18 @@ def test_synth_command_json(tmp_path: Path) -> None:
     assert np.load(tmp_path / "controller.npz")["dt"] == pytest.approx(1 / 4000.0)
 
 
+@_IGNORE_ILL
+def test_synth_command_plot_writes_the_nyquist_report(tmp_path: Path, capsys) -> None:
+    parser = argparse.ArgumentParser(prog="vibopt")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["synth", "--problem", "flexure", "--method", "h2", "--order", "4",
+                              "--json", "--plot", str(tmp_path / "rep")])
+    assert run_synth(args) == 0 and json.loads(capsys.readouterr().out)["stable"]
+    assert sorted(p.name for p in (tmp_path / "rep").iterdir()) == ["h2_nyquist.png", "index.html"]
+    page = (tmp_path / "rep" / "index.html").read_text(encoding="utf-8")
+    assert page.count('src="data:image/png;base64,') == 1 and "h2_nyquist" in page
+
+
 def test_shift_poles_moves_only_axis_poles_and_unblocks_synthesis() -> None:
     w1 = 1 / S * (10 / (S + 10))  # integrator: undetectable from y
     with pytest.raises(InputError, match="detectable"):

@@ -71,6 +71,24 @@ def test_out_writes_the_controller_and_the_predicted_closed_loop(tmp_path, capsy
     assert np.trapezoid(g_cl.mag[band], f[band]) == pytest.approx(obj["objective"], rel=1e-12)
 
 
+def test_plot_writes_the_report_only_for_an_ok_result(tmp_path, capsys):
+    code, out, _ = run(
+        ["tune", "--problem", "flexure", "--grid-n", "4", "--plot", str(tmp_path / "rep")], capsys
+    )
+    assert code == 0 and f"wrote        {tmp_path / 'rep' / 'index.html'}" in out
+    stems = {"tuned_sensitivity", "tuned_nyquist", "tuned_closed_loop"}
+    files = {p.name for p in (tmp_path / "rep").iterdir()}
+    assert files == {f"{s}.png" for s in stems} | {"index.html"}
+    page = (tmp_path / "rep" / "index.html").read_text(encoding="utf-8")
+    assert page.count('src="data:image/png;base64,') == 3 and "<title>vibopt report</title>" in page
+    path = export_problem("flexure", tmp_path / "f")
+    path.write_text(path.read_text().replace("max_sensitivity = 3.0", "max_sensitivity = 1.0001"))
+    argv = ["tune", "--config", str(path), "--grid-n", "4", "--plot", str(tmp_path / "no")]
+    code, _, err = run(argv, capsys)
+    assert code == 3 and not (tmp_path / "no").exists()
+    assert f"nothing written to {tmp_path / 'no'}" in err
+
+
 def test_several_configurations_are_tuned_together(tmp_path, capsys):
     code, obj, _ = tune_json(["--problem", "ram_machine", "--grid-n", "3"], capsys)
     assert code == 0 and obj["stable"] and len(obj["mode_reduction_pct"]) == 4

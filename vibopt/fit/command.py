@@ -15,10 +15,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..frf import FRF
 from .pipeline import FitResult, fit_modal
 
-__all__ = ["register", "run_fit", "fit_figure", "result_summary"]
+__all__ = ["register", "run_fit", "result_summary"]
 
 EXIT_OK = 0
 EXIT_NOT_OK = 3
@@ -61,7 +60,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--unit", help="unit to assume when the file does not record one (e.g. m/s^2/N)")
     p.add_argument("--index", type=int, metavar="I", help="which FRF of a file holding several (UFF58)")
     p.add_argument("--out", metavar="DIR", help="write model.toml and fitted.csv into DIR")
-    p.add_argument("--plot", metavar="FILE.png", help="draw measured vs fitted and the error")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="draw measured vs fitted with the magnitude and phase error (PNG)")
     p.set_defaults(func=run_fit)
     return p
 
@@ -155,49 +155,6 @@ def _write_out(result: FitResult, out_dir: Path) -> None:
     write_csv(result.fitted, out_dir / "fitted.csv", comments=["vibopt fit: fitted modal model"])
 
 
-def fit_figure(measured: FRF, result: FitResult) -> Any:
-    """Draw measured vs fitted magnitude and phase, and the error magnitude (Figure 5-8 style).
-
-    Parameters
-    ----------
-    measured : FRF
-        The measured FRF (drawn on the fit band).
-    result : FitResult
-        The fit.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        Three axes sharing the frequency axis in Hz.
-
-    Examples
-    --------
-    >>> from vibopt.modal import ModalModel
-    >>> m = ModalModel(fn_hz=[40.0], zeta=[0.02], alpha=[-500.0], beta=[0.1], unit="m/N")
-    >>> data = m.evaluate(np.linspace(20.0, 60.0, 401))
-    >>> len(fit_figure(data, fit_modal(data, n_modes=1)).axes)
-    3
-    """
-    from matplotlib.figure import Figure
-
-    data = measured.band(*result.band_hz)
-    fit = result.fitted
-    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
-    ax_mag, ax_ph, ax_err = fig.subplots(3, 1, sharex=True)
-    ax_mag.semilogy(data.freq_hz, data.mag, label="measured")
-    ax_mag.semilogy(fit.freq_hz, fit.mag, "--", label="fitted")
-    ax_mag.set_ylabel(f"|G| [{data.unit}]")
-    ax_mag.legend()
-    ax_ph.plot(data.freq_hz, data.phase_deg)
-    ax_ph.plot(fit.freq_hz, fit.phase_deg, "--")
-    ax_ph.set_ylabel("phase [deg]")
-    ax_err.semilogy(data.freq_hz, np.abs(data.resp - fit.resp))
-    ax_err.set_ylabel(f"|error| [{data.unit}]")
-    ax_err.set_xlabel("frequency [Hz]")
-    fig.suptitle(f"modal fit: {result.n_selected} modes, RMS error {result.final.rms_error:.3g}")
-    return fig
-
-
 def _print_table(result: FitResult) -> None:
     print(f"band        {result.band_hz[0]:g} – {result.band_hz[1]:g} Hz ({result.model.unit})")
     print(f"{'mode':>4} {'fn [Hz]':>10} {'wn [rad/s]':>11} {'zeta':>8} {'alpha':>13} {'beta':>10}")
@@ -248,6 +205,7 @@ def run_fit(args: argparse.Namespace) -> int:
     (0, 40.0)
     """
     from ..io import read_frf
+    from ..report import fit_figure, save_figure
 
     frf = read_frf(args.path, unit=args.unit, drop_dc=True, index=getattr(args, "index", None))
     if frf.resp.ndim != 1:
@@ -259,7 +217,7 @@ def run_fit(args: argparse.Namespace) -> int:
     if args.out:
         _write_out(result, Path(args.out))
     if args.plot:
-        fit_figure(frf, result).savefig(args.plot, dpi=120)
+        save_figure(fit_figure(frf, result), args.plot)
     if args.json:
         print(json.dumps(result_summary(result), allow_nan=False))
     else:

@@ -1,8 +1,8 @@
 """The ``vibopt synth`` sub-command (the lead wires :func:`register` into ``cli``).
 
 ``vibopt synth (--problem NAME | --config FILE) --method hinf|h2 [--route riccati|lmi]
-[--order N] [--fs-hz F] [--control-rise R] [--json] [--out DIR]``. Exit status as ``cli``: 0 when the
-design is certified stable on the measured FRF, 3 when it is not, 2 on bad input.
+[--order N] [--fs-hz F] [--control-rise R] [--json] [--out DIR] [--plot DIR]``. Exit status as
+``cli``: 0 when the design is certified stable on the measured FRF, 3 when it is not, 2 on bad input.
 """
 
 from __future__ import annotations
@@ -55,6 +55,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="W2's DC gain over its band gain (default 1, the thesis's constant W2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, help="write controller.npz and synth.json to DIR")
+    p.add_argument("--plot", metavar="DIR", default=None,
+                   help="write the report (Nyquist PNG and index.html) into DIR")
     p.set_defaults(func=run_synth)
     return p
 
@@ -115,6 +117,10 @@ def run_synth(args: argparse.Namespace) -> int:
     summary = _summary(args, report)
     if args.out:
         _write(Path(args.out), summary, report)
+    if args.plot:
+        from ..report import write_report
+
+        write_report({args.method: report}, args.plot)
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
