@@ -1,15 +1,13 @@
-"""Every benchmark script runs with --quick and prints its table (no timing is asserted)."""
+"""Every benchmark script runs with ``vibopt bench --quick`` and prints its table (no timing is asserted)."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 COLUMNS = {
     "bench_tune.py": ["time_min_s", "Mcand_lines_per_s", "peak_MiB", "x_loop", "certified", "objective"],
     "bench_fit.py": ["max dfn", "max dzeta", "RMS/floor", "time s"],
@@ -28,7 +26,7 @@ EXTRA_COLUMNS = {
 def test_benchmark_quick_run_prints_its_columns(script, tmp_path):
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     proc = subprocess.run(
-        [sys.executable, str(BENCH / script), "--quick"],
+        [sys.executable, "-m", "vibopt.cli", "bench", "--quick", "--only", script.removeprefix("bench_")[:-3]],
         capture_output=True, text=True, timeout=600, check=False, cwd=tmp_path, env=env,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -41,3 +39,4 @@ def test_benchmark_quick_run_prints_its_columns(script, tmp_path):
         for column in columns:
             assert column in extra, (column, extra)
     assert len(proc.stdout.splitlines()) >= 3  # a header and at least one row
+    assert "CPU:" in proc.stdout and "numpy" in proc.stdout  # the machine and versions in the header

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import __version__
+from .bench import register as _register_bench
 from .errors import InputError, VibOptError
 from .fit.command import register as _register_fit
 from .frf import FRF, find_peaks
@@ -315,6 +316,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="vibopt-demo", help="output folder (default ./vibopt-demo)")
     p.set_defaults(func=_cmd_demo)
     _register_report(sub)
+    _register_bench(sub)
     return parser
 
 

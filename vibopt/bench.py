@@ -1,0 +1,95 @@
+"""``vibopt bench``: run every benchmark script and print their tables.
+
+The scripts live in the repository's ``benchmarks/`` folder, shipped in the
+wheel as ``vibopt._benchmarks``; each prints one table with the machine and
+library versions in its header (see ``benchmarks/_harness.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError, SolverError
+
+__all__ = ["benchmark_scripts", "register", "run_bench"]
+
+
+def benchmark_scripts() -> dict[str, Path]:
+    """The benchmark scripts, by name (``tune``, ``fit``, ``robust``).
+
+    Returns
+    -------
+    dict of str to Path
+        Name → path of ``bench_<name>.py``.
+
+    Examples
+    --------
+    >>> sorted(benchmark_scripts())
+    ['fit', 'robust', 'tune']
+    """
+    folder = Path(str(resources.files("vibopt._benchmarks")))
+    return {p.stem.removeprefix("bench_"): p for p in sorted(folder.glob("bench_*.py"))}
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``bench`` sub-command to a ``vibopt`` sub-parser collection.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The object ``ArgumentParser.add_subparsers()`` returned.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``bench`` parser; its default ``func`` is :func:`run_bench`.
+    """
+    p = subparsers.add_parser("bench", help="run the benchmarks (tuning, fitting, synthesis) and print their tables")
+    p.add_argument("--quick", action="store_true", help="a smoke run of each script (seconds)")
+    p.add_argument("--only", action="append", metavar="NAME", help="run only this benchmark (tune, fit, robust)")
+    p.set_defaults(func=run_bench)
+    return p
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """Run the selected benchmark scripts one after the other; return 0 when all finished.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``quick`` (bool) and ``only`` (list of names or None).
+
+    Returns
+    -------
+    int
+        The command's exit status.
+
+    Raises
+    ------
+    InputError
+        If a name in ``--only`` is not a benchmark.
+    SolverError
+        If a script exits with an error (its last output lines are in the message).
+    """
+    scripts = benchmark_scripts()
+    names = args.only or list(scripts)
+    unknown = sorted(set(names) - set(scripts))
+    if unknown:
+        raise InputError(f"unknown benchmark {unknown[0]!r}; choose from {', '.join(scripts)}")
+    from ._benchmarks._harness import header  # the benchmarks' shared header: versions, BLAS, CPU
+
+    print("\n".join(header("vibopt bench: " + ", ".join(names) + (" (quick)" if args.quick else ""))))
+    for name in names:
+        print(f"== vibopt bench: {name} ({scripts[name].name}{' --quick' if args.quick else ''})", flush=True)
+        cmd = [sys.executable, str(scripts[name])] + (["--quick"] if args.quick else [])
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        sys.stdout.write(proc.stdout)
+        if proc.returncode != 0:
+            tail = "\n".join(proc.stderr.strip().splitlines()[-5:])
+            raise SolverError(f"benchmark {name!r} failed (exit {proc.returncode}): {tail}")
+    return 0
