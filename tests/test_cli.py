@@ -101,8 +101,10 @@ def test_demo_runs_and_writes_its_report(tmp_path):
         capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
-    for name in ["prediction_vs_measurement.png", "controllers_compared.png"]:
-        assert (tmp_path / "demo" / name).stat().st_size > 10_000
+    for name in ["prediction_vs_measurement.png", "controllers_compared.png", "dvf_tuned_nyquist.png"]:
+        assert (tmp_path / "demo" / "report" / name).stat().st_size > 10_000
+    html = (tmp_path / "demo" / "report" / "index.html").read_text(encoding="utf-8")
+    assert "Summary" in html and "data:image/png;base64," in html and "http" not in html
     tuned = read_controller(tmp_path / "demo" / "tuned_controller.toml")
     assert tuned.gain < 0
     # the summary: one line per mode, one column per controller, closed loops measured on the rig

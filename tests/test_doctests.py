@@ -13,7 +13,7 @@ import vibopt
 MODULES = sorted(
     info.name
     for info in pkgutil.walk_packages(vibopt.__path__, prefix="vibopt.")
-    if not info.name.startswith("vibopt._problems")
+    if not info.name.startswith(("vibopt._problems", "vibopt._benchmarks"))  # data and scripts, not modules
 )
 
 

@@ -28,7 +28,7 @@ from .io import write_csv
 from .modal import ModalModel
 from .predict import Predictor
 from .problems import Problem, export_problem, load_problem
-from .report import bode_figure, save_figure, write_report
+from .report import bode_figure, report_figures, write_figures
 from .rig import VirtualRig, compare_prediction
 from .robust.design import design_controller
 from .signals import Chirp
@@ -76,8 +76,17 @@ def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[st
         0 when every step succeeded, 3 when no certified DVF controller was found.
     """
     start = time.perf_counter()
+    lines: list[str] = []
+
+    def say(line: str) -> None:
+        lines.append(line)
+        echo(line)
+
+    return _run(problem_name, Path(out_dir), say, lines, start)
+
+
+def _run(problem_name: str, out_dir: Path, echo: Callable[[str], None], lines: list[str], start: float) -> int:
     problem = load_problem(problem_name)
-    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     echo(f"vibopt demo: problem {problem.name!r} — {problem.description}")
     rig, chirp = _rig(problem)
@@ -106,9 +115,9 @@ def run_demo(*, problem_name: str = "flexure", out_dir: Path, echo: Callable[[st
     echo(f"7. summary (Table 7-2 style), closed loops measured on the rig, band {_band(result.band_hz)}:")
     predictor = Predictor.from_measurements(cfg.open_loop, cfg.closed_loop_initial, measured.initial_controller)
     _summary(rows, per.mode_hz, result.band_hz, predictor, echo)
-    written = _write_outputs(measured, result, rows, out_dir)
-    written.append(_write_report(measured, rows, fit, out_dir / "report"))
-    echo("8. wrote " + ", ".join(str(p) for p in written))
+    written = _write_outputs(measured, result, out_dir)
+    report = _write_report(measured, result, rows, fit, out_dir / "report", "\n".join(lines)) / "index.html"
+    echo(f"8. wrote {', '.join(str(p) for p in written)} and the report {report} (figures embedded)")
     echo(f"done in {time.perf_counter() - start:.1f} s")
     return 0
 
@@ -237,7 +246,7 @@ def _summary(rows: list[_Row], mode_hz, band_hz, predictor: Predictor, echo: Cal
         echo("   * not certified by Nyquist on the measured FRFs (see step 6); stable on the rig")
 
 
-def _write_outputs(problem: Problem, result, rows: list[_Row], out_dir: Path) -> list[Path]:
+def _write_outputs(problem: Problem, result, out_dir: Path) -> list[Path]:
     cfg = problem.configurations[0]
     per = result.evaluation.configurations[0]
     paths = [export_problem(problem, out_dir / "problem", overwrite=True)]
@@ -245,31 +254,31 @@ def _write_outputs(problem: Problem, result, rows: list[_Row], out_dir: Path) ->
     write_controller(result.controller, ctrl)
     csv = out_dir / "predicted_closed_loop.csv"
     write_csv(FRF(cfg.open_loop.freq_hz, per.responses.g_cl.resp, unit=cfg.open_loop.unit), csv)
-    fig = bode_figure(
-        [cfg.open_loop, per.responses.g_cl, rows[2].measured],
-        labels=["open loop (rig)", "tuned DVF, predicted (4.5)", "tuned DVF, measured (rig)"],
-        title=f"{problem.name}: prediction against measurement (Figure 7-6)",
-    )
-    figures = [save_figure(fig, out_dir / "prediction_vs_measurement.png")]
-    fig = bode_figure(
-        [row.measured for row in rows], labels=[row.name for row in rows],
-        title=f"{problem.name}: closed loops measured on the rig (Figure 7-7)",
-    )
-    figures.append(save_figure(fig, out_dir / "controllers_compared.png"))
-    return paths + [ctrl, csv] + figures
+    return paths + [ctrl, csv]
 
 
-def _write_report(problem: Problem, rows: list[_Row], fit, out_dir: Path) -> Path:
-    """The HTML report (figures embedded) and its PNGs, from the results the demo produced."""
+def _write_report(problem: Problem, result, rows: list[_Row], fit, out_dir: Path, summary: str) -> Path:
+    """The report folder: the demo's summary, the comparison figures and every figure the results allow."""
     cfg = problem.configurations[0]
+    per = result.evaluation.configurations[0]
+    figures = {
+        "prediction_vs_measurement": bode_figure(
+            [cfg.open_loop, per.responses.g_cl, rows[2].measured],
+            labels=["open loop (rig)", "tuned DVF, predicted (4.5)", "tuned DVF, measured (rig)"],
+            title=f"{problem.name}: prediction against measurement (Figure 7-6)",
+        ),
+        "controllers_compared": bode_figure(
+            [row.measured for row in rows], labels=[row.name for row in rows],
+            title=f"{problem.name}: closed loops measured on the rig (Figure 7-7)",
+        ),
+    }
     ascii_name = {row.name: row.name.replace("∞", "inf") for row in rows}  # file stems of the figures
     results = {ascii_name[row.name]: row.result for row in rows if row.result is not None}
     results["fit"] = fit
     measured = {ascii_name[row.name]: row.measured for row in rows if row.result is not None}
-    return write_report(
-        results, out_dir, open_loop=cfg.open_loop.to_receptance() if fit.model.unit == "m/N" else cfg.open_loop,
-        measured=measured, title=f"vibopt demo: {problem.name}",
-    ) / "index.html"
+    open_loop = cfg.open_loop.to_receptance() if fit.model.unit == "m/N" else cfg.open_loop
+    figures.update(report_figures(results, open_loop=open_loop, measured=measured))
+    return write_figures(figures, out_dir, title=f"vibopt demo: {problem.name}", notes={"Summary": summary})
 
 
 def _band(band_hz) -> str:
