@@ -99,6 +99,29 @@ def test_closed_loop_figure_draws_open_measured_and_predicted(flexure, tuning):
     assert ax_mag.lines[3].get_linestyle() == "--"
 
 
+def test_closed_loop_of_a_grid_result_draws_the_other_trials_behind(flexure, tuning):
+    trials, f_band = tuning.stats["trials"], tuning.stats["trials_freq_hz"]
+    assert trials.shape[0] == len(tuning.stats["trials_params"]) > 10
+    fig = report_figures({"DVF": tuning}, open_loop=flexure.open_loop)["dvf_closed_loop"]
+    ax_mag, ax_ph = fig.axes
+    assert len(ax_mag.lines) == 2 + trials.shape[0] and len(ax_ph.lines) == 2
+    chosen, grey = ax_mag.lines[1], ax_mag.lines[2:]
+    assert chosen.get_label() == "closed loop (predicted, 4.5)"
+    assert [line.get_label() for line in grey] == ["other trials (grid)"] + ["_nolegend_"] * (len(grey) - 1)
+    for line, row in zip(grey, trials):
+        np.testing.assert_array_equal(line.get_xdata(), f_band)
+        np.testing.assert_array_equal(line.get_ydata(), row)
+        assert line.get_color() == "0.7" and line.get_linewidth() < chosen.get_linewidth()
+        assert line.get_zorder() < chosen.get_zorder()  # behind the chosen closed loop
+    legend = [t.get_text() for t in ax_mag.get_legend().get_texts()]
+    assert legend.count("other trials (grid)") == 1
+    per = tuning.evaluation.configurations[0]
+    with pytest.raises(InputError, match="trials must be"):
+        closed_loop_figure(flexure.open_loop, per.responses, trials=trials)
+    with pytest.raises(InputError, match="trials must be"):
+        closed_loop_figure(flexure.open_loop, per.responses, trials=trials, trials_freq_hz=f_band[1:])
+
+
 def test_sensitivity_figure_draws_bounds_and_band(tuning):
     per = tuning.evaluation.configurations[0]
     fig = sensitivity_figure(per.responses, max_sensitivity=3.0, max_cosensitivity=2.5, band_hz=(20.0, 150.0))

@@ -145,6 +145,8 @@ def closed_loop_figure(
     *,
     measured: FRF | None = None,
     initial: FRF | None = None,
+    trials: NDArray[np.float64] | None = None,
+    trials_freq_hz: NDArray[np.float64] | None = None,
     title: str = "",
 ) -> Any:
     """Draw the open loop, the predicted closed loop and, if given, the measured ones (Figures 4-7, 7-6).
@@ -160,18 +162,28 @@ def closed_loop_figure(
         The closed loop measured (or simulated) with that controller.
     initial : FRF, optional
         The closed loop measured with the initial controller K⁰.
+    trials : ndarray of float, shape (n_trials, n_lines), optional
+        Predicted |G_clp| of other controllers (a grid search's
+        ``stats["trials"]``), in the open loop's unit; drawn as thin grey
+        lines behind the others, on the magnitude axis only.
+    trials_freq_hz : ndarray of float, shape (n_lines,), optional
+        Their frequencies in Hz (``stats["trials_freq_hz"]``); needed with
+        `trials`.
     title : str, optional
         Figure title.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Magnitude and phase axes, one line per FRF drawn on each.
+        Magnitude and phase axes, one line per FRF drawn on each, then one
+        line per trial on the magnitude axis (the first labelled "other
+        trials (grid)").
 
     Raises
     ------
     InputError
-        If an FRF is not single-channel.
+        If an FRF is not single-channel, or `trials` is given without
+        `trials_freq_hz` or with a shape that does not match it.
 
     Examples
     --------
@@ -193,10 +205,26 @@ def closed_loop_figure(
     fig, (ax_mag, ax_ph) = _new_figure(2)
     for frf, label, style in curves:
         _bode_axes(ax_mag, ax_ph, frf, label, **style)
+    if trials is not None:
+        _draw_trials(ax_mag, trials, trials_freq_hz)
     _label_bode(ax_mag, ax_ph, open_loop.unit)
     ax_mag.legend()
     ax_mag.set_title(title or "open loop and closed loop")
     return fig
+
+
+def _draw_trials(ax: Any, trials: Any, freq_hz: Any) -> None:
+    """Thin grey lines behind the other curves, one per trial, one legend entry (Figure 4-7)."""
+    mags = np.asarray(trials, dtype=np.float64)
+    f = None if freq_hz is None else np.asarray(freq_hz, dtype=np.float64)
+    if f is None or mags.ndim != 2 or f.ndim != 1 or mags.shape[1] != f.size:
+        shape = None if f is None else f.shape
+        raise InputError(f"trials must be (n_trials, n_lines) with trials_freq_hz (n_lines,), got shapes "
+                         f"{mags.shape} and {shape}: pass a grid result's stats['trials'] and "
+                         "stats['trials_freq_hz']")  # fmt: skip
+    for k, mag in enumerate(mags):
+        ax.semilogy(f, mag, color="0.7", linewidth=0.5, zorder=1,
+                    label="other trials (grid)" if k == 0 else "_nolegend_")  # fmt: skip
 
 
 def sensitivity_figure(
@@ -445,7 +473,9 @@ def _tuning_figures(name: str, result: TuningResult, open_loop: FRF | None, meas
         "nyquist": nyquist_figure(per.certificate, title=name),
     }  # fmt: skip
     if open_loop is not None:
-        figs["closed_loop"] = closed_loop_figure(open_loop, per.responses, measured=measured, title=name)
+        figs["closed_loop"] = closed_loop_figure(open_loop, per.responses, measured=measured, title=name,
+                                                 trials=result.stats.get("trials"),
+                                                 trials_freq_hz=result.stats.get("trials_freq_hz"))  # fmt: skip
     return figs
 
 

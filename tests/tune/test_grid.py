@@ -307,3 +307,35 @@ def test_to_json_has_exactly_the_cli_keys(small):
     assert tuple(out) == JSON_KEYS + ("depth_of_cut_improvement",)
     assert out["status"] == "optimal" and out["solver"] == "grid" and out["stable"] is True
     assert len(out["mode_reduction_pct"]) == 2 and out["band_hz"] == [20.0, 150.0]
+
+
+def test_trials_are_the_next_best_closed_loops_recomputed(flexure, small):
+    """stats["trials"]: |G/(1 + PK)| of the best sampled-feasible candidates after the winner."""
+    res = grid_search(small)
+    trials, f_band, params = (res.stats[k] for k in ("trials", "trials_freq_hz", "trials_params"))
+    band = small.band_index
+    assert trials.dtype == np.float64 and not trials.flags.writeable and not f_band.flags.writeable
+    assert trials.shape == (min(30, res.stats["n_feasible_sampled"] - 1), band.stop - band.start)
+    assert trials.shape[0] == len(params) > 10
+    np.testing.assert_array_equal(f_band, small.freq_hz[band])
+    cfg = flexure.configurations[0]
+    g, gcl0 = cfg.open_loop.resp, cfg.closed_loop_initial.resp
+    plant = (g - gcl0) / (flexure.initial_controller.evaluate(cfg.open_loop.freq_hz) * gcl0)  # 4.6
+    objectives = []
+    for row, p in zip(trials, params):
+        k = small.controller(**p)
+        expected = np.abs(g / (1 + plant * k.evaluate(cfg.open_loop.freq_hz)))[band]  # 4.5
+        np.testing.assert_allclose(row, expected, rtol=1e-9)
+        assert np.max(np.abs(1 / (1 + plant * k.evaluate(cfg.open_loop.freq_hz)))) <= 3.0
+        objectives.append(small.objective_of(row))
+    assert all(any(p[n] != res.params[n] for n in p) for p in params)  # the winner is not there
+    assert res.objective <= objectives[0]  # ranked after the winner, best first
+    assert np.all(np.diff(objectives) >= -1e-12 * objectives[0])
+    assert tuple(res.to_json()) == JSON_KEYS + ("depth_of_cut_improvement",)
+
+
+def test_no_trials_without_a_certified_winner(small):
+    res = grid_search(dataclasses.replace(small, constraints=({"max_sensitivity": 1.0001})))
+    assert res.status is Status.INFEASIBLE
+    assert res.stats["trials"].shape == (0, small.band_index.stop - small.band_index.start)
+    assert res.stats["trials_params"] == ()

@@ -70,6 +70,8 @@ _BLOCK_BYTES = 2 << 20
 # Bytes per (combination, line) of the chunk arrays, and per (combination, gain).
 _BYTES_PER_LINE = 256
 _BYTES_PER_GAIN = 64
+#: Candidates after the winner whose predicted closed loops the result keeps (Figure 4-7).
+N_TRIALS = 30
 
 
 # --------------------------------------------------------------------------- exact kernels
@@ -748,6 +750,23 @@ def _certify(
     return None, first_failure, int(best.index.size)
 
 
+def _trials(problem: TuningProblem, grid: _Grid, candidates: NDArray[np.int64]) -> dict[str, Any]:
+    """The predicted |G_clp| of some candidates on the band's lines, first configuration.
+
+    One batch, G / (1 + g·P·F) with F the grid's filters of the candidates'
+    combinations: the ``trials``, ``trials_freq_hz`` and ``trials_params``
+    entries of the result's `stats` (the other trials of thesis Figure 4-7).
+    """
+    band, pred = problem.band_index, problem.predictors[0]
+    combos, j = np.divmod(candidates.astype(np.intp), grid.gains.size)
+    loop = grid.gains[j, None] * pred.plant[band] * grid.filters(combos)[:, band]
+    return {
+        "trials": frozen(np.abs(pred.open_loop.resp[band] / (1.0 + loop))),
+        "trials_freq_hz": frozen(problem.freq_hz[band].copy()),
+        "trials_params": tuple(grid.params(int(c)) for c in candidates),
+    }
+
+
 def _check_options(problem: Any, chunk_bytes: Any, max_certify: Any, progress: Any) -> None:
     if not isinstance(problem, TuningProblem):
         raise InputError(f"grid_search needs a TuningProblem, got {type(problem).__name__}")
@@ -826,6 +845,17 @@ def grid_search(
     the refined lines too; a candidate that fails is counted under the rule
     it fails and the next best is tried.
 
+    For the other trials of thesis Figure 4-7, ``stats["trials"]``
+    (read-only float64, (n_trials, n_band_lines)) holds the predicted
+    |G_clp| of the first configuration on the band's measured lines
+    ``stats["trials_freq_hz"]`` (Hz) for up to 30 (``N_TRIALS``) of the best
+    sampled-feasible candidates ranked after the certified one, best first
+    (none when nothing is certified; at most `max_certify` minus the
+    certification attempts), with their parameters in
+    ``stats["trials_params"]`` (a tuple of dicts). One batch on the
+    screening's plant and filter responses computes them, not
+    :meth:`TuningProblem.evaluate`.
+
     Examples
     --------
     >>> from vibopt.problems import load_problem
@@ -833,6 +863,8 @@ def grid_search(
     >>> res = grid_search(tp)
     >>> res.status.value, res.stable, res.n_candidates
     ('optimal', True, 216)
+    >>> res.stats["trials"].shape == (30, res.stats["trials_freq_hz"].size)
+    True
     >>> res.raise_for_status().controller.gain < 0
     True
     """
@@ -875,6 +907,8 @@ def grid_search(
         "n_chunks": -(-grid_.n_combos // chunk), "n_feasible_sampled": n_feasible,
         "n_certify_attempts": attempts,
     }  # fmt: skip
+    others = best.index[attempts : attempts + N_TRIALS] if status.ok else best.index[:0]
+    stats.update(_trials(problem, grid_, others))
     return TuningResult.from_evaluation(
         problem, ev, solver="grid", status=status, n_candidates=grid_.n_candidates,
         n_rejected=rejected, seconds=time.perf_counter() - t0, stats=stats, message=message,
