@@ -76,9 +76,12 @@ def _summary(doc: NumpyDocString) -> str:
 
 
 def _members(cls: type) -> list[str]:
-    """One bullet per public method and property: signature and summary line."""
+    """One bullet per public method and property (also those from private bases): signature and summary."""
     rows = []
-    for attr, member in vars(cls).items():
+    own = {}
+    for base in reversed([b for b in cls.__mro__ if b is cls or b.__name__.startswith("_")]):
+        own.update(vars(base))
+    for attr, member in own.items():
         if attr.startswith("_"):
             continue
         if isinstance(member, (classmethod, staticmethod)):

@@ -307,8 +307,21 @@ def _sample_rate(obj: object) -> float:
     return positive_scalar(getattr(obj, "sample_rate_hz"), name="sample_rate_hz")
 
 
+class _Excitation:
+    """What every excitation shares: its ``samples`` at ``sample_rate_hz`` and their duration."""
+
+    __slots__ = ()
+    samples: NDArray[np.float64]
+    sample_rate_hz: float
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the whole excitation in s."""
+        return self.samples.size / self.sample_rate_hz
+
+
 @dataclass(frozen=True, slots=True, eq=False)
-class Sinestream:
+class Sinestream(_Excitation):
     """A sinestream excitation: one settled sinusoid per frequency step (thesis 3.4.1).
 
     Parameters
@@ -389,11 +402,6 @@ class Sinestream:
         object.__setattr__(self, "amplitude", amp)
         object.__setattr__(self, "samples", frozen(amp * np.sin(phase)))
         object.__setattr__(self, "steps", frozen(steps))
-
-    @property
-    def duration_s(self) -> float:
-        """Length of the whole excitation in s."""
-        return self.samples.size / self.sample_rate_hz
 
     def estimate(
         self, force: ArrayLike, response: ArrayLike, *, unit: str = "unknown", label: str = ""
@@ -501,7 +509,7 @@ def sinestream_frf(
 
 
 @dataclass(frozen=True, slots=True, eq=False)
-class Chirp:
+class Chirp(_Excitation):
     """A periodic chirp (swept sine) repeated for settling and averaging (thesis 3.4.1).
 
     Parameters
@@ -580,11 +588,6 @@ class Chirp:
         object.__setattr__(self, "period_samples", n)
         object.__setattr__(self, "samples", frozen(np.tile(one, periods)))
 
-    @property
-    def duration_s(self) -> float:
-        """Length of the whole excitation in s."""
-        return self.samples.size / self.sample_rate_hz
-
     def estimate(
         self,
         force: ArrayLike,
@@ -633,7 +636,7 @@ class Chirp:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
-class ImpactTrain:
+class ImpactTrain(_Excitation):
     """A train of half-sine hammer impacts, one at the start of each record (thesis 3.5).
 
     Parameters
@@ -694,11 +697,6 @@ class ImpactTrain:
         object.__setattr__(self, "sample_rate_hz", fs)
         object.__setattr__(self, "record_samples", n)
         object.__setattr__(self, "samples", frozen(np.tile(one, hits)))
-
-    @property
-    def duration_s(self) -> float:
-        """Length of the whole excitation in s."""
-        return self.samples.size / self.sample_rate_hz
 
     def estimate(
         self,
